@@ -1,0 +1,1 @@
+"""froshe-flight: a PX4-SITL-style flight stack on JSBSim."""

@@ -1,0 +1,104 @@
+"""PX4-style parameters: one data file of definitions, typed and range-checked values."""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib.resources import files
+from pathlib import Path
+from typing import Iterator, Mapping
+
+from froshe_flight.errors import ParamError
+
+_FIELDS = ("type", "default", "unit", "min", "max", "description")
+_TYPES = {"float": float, "int32": int}
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    name: str
+    type: str
+    default: float
+    unit: str
+    min: float
+    max: float
+    description: str
+
+    def coerce(self, value: float, source: str = "") -> float | int:
+        """Check `value` against type and range; return it as the parameter's Python type."""
+        where = f"{source}: " if source else ""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamError(f"{where}{self.name}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ParamError(f"{where}{self.name}: value {value!r} is not finite")
+        if self.type == "int32" and float(value) != int(value):
+            raise ParamError(f"{where}{self.name}: int32 parameter given {value!r}")
+        if not self.min <= value <= self.max:
+            raise ParamError(
+                f"{where}{self.name}: {value!r} outside [{self.min}, {self.max}] {self.unit}")
+        return _TYPES[self.type](value)
+
+
+def load_definitions(path: Path | None = None) -> dict[str, ParamDef]:
+    """Read a parameter definition file (TOML, one table per parameter)."""
+    source = files("froshe_flight") / "data" / "params.toml" if path is None else path
+    try:
+        tables = tomllib.loads(source.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ParamError(f"{source}: cannot read parameter file: {exc}") from exc
+    defs: dict[str, ParamDef] = {}
+    for name, table in tables.items():
+        if not isinstance(table, dict):
+            raise ParamError(f"{source}: {name}: expected a table of {', '.join(_FIELDS)}")
+        missing = [f for f in _FIELDS if f not in table]
+        if missing:
+            raise ParamError(f"{source}: {name}: missing field(s) {', '.join(missing)}")
+        if table["type"] not in _TYPES:
+            raise ParamError(f"{source}: {name}.type: {table['type']!r} is not float or int32")
+        for key in ("default", "min", "max"):
+            if isinstance(table[key], bool) or not isinstance(table[key], (int, float)):
+                raise ParamError(f"{source}: {name}.{key}: expected a number, got {table[key]!r}")
+        if len(name) > 16:
+            raise ParamError(f"{source}: {name}: PX4 parameter names have at most 16 characters")
+        pdef = ParamDef(name, table["type"], table["default"], str(table["unit"]),
+                        table["min"], table["max"], str(table["description"]))
+        pdef.coerce(pdef.default, f"{source} default")
+        defs[name] = pdef
+    return defs
+
+
+class Params(Mapping[str, float]):
+    """Current parameter values of one vehicle, validated against their definitions."""
+
+    def __init__(self, defs: Mapping[str, ParamDef] | None = None,
+                 overrides: Mapping[str, float] | None = None, source: str = "overrides"):
+        self.defs = dict(load_definitions() if defs is None else defs)
+        self._values = {n: d.coerce(d.default) for n, d in self.defs.items()}
+        for name, value in (overrides or {}).items():
+            self.set(name, value, source)
+
+    def definition(self, name: str) -> ParamDef:
+        try:
+            return self.defs[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
+
+    def set(self, name: str, value: float, source: str = "") -> float | int:
+        """Set a parameter; raises ParamError for an unknown name or out-of-range value."""
+        if name not in self.defs:
+            where = f"{source}: " if source else ""
+            raise ParamError(f"{where}unknown parameter {name!r}")
+        self._values[name] = self.defs[name].coerce(value, source)
+        return self._values[name]
+
+    def __getitem__(self, name: str) -> float:
+        try:
+            return self._values[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)

@@ -1,0 +1,1 @@
+"""Ground station: coordinates a fleet of vehicles over MAVLink."""

@@ -1,0 +1,1 @@
+"""Offboard missions: link, mapping, frontiers, planning and exploration strategies."""
