@@ -54,13 +54,16 @@ class ControlAllocator:
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> list[float]:
         """Normalised rotor thrusts in [0, 1] (fraction of each rotor's maximum thrust)."""
         r, p, y, t = self._roll, self._pitch, self._yaw, self._thrust
+        u = [r[i] * roll + p[i] * pitch + t[i] * thrust + y[i] * yaw for i in range(self.n)]
+        self.saturated = False
+        if min(u) >= 0.0 and max(u) <= 1.0:
+            return u                          # the common case: nothing saturates
         u = [r[i] * roll + p[i] * pitch + t[i] * thrust for i in range(self.n)]
         _desaturate(u, t, 0.0, 1.0)
         for i in range(self.n):
             u[i] += y[i] * yaw
         _desaturate(u, y, 0.0, 1.0)
         _desaturate(u, t, 0.0, 1.15)      # PX4: a little thrust may give way to keep some yaw
-        self.saturated = False
         for i in range(self.n):
             if u[i] < 0.0:
                 u[i] = 0.0
@@ -99,8 +102,3 @@ def _desaturate(u, d, lo, hi) -> None:
         if k:
             for i in range(len(u)):
                 u[i] += 0.5 * k * d[i]
-
-
-def motor_command(thrust_fraction: float) -> float:
-    """Rotor thrust fraction -> motor command: thrust ~ omega^2 and omega ~ command."""
-    return math.sqrt(thrust_fraction) if thrust_fraction > 0.0 else 0.0

@@ -10,10 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from froshe_flight.frames import G_M_S2, quat_conj, quat_mul, quat_to_dcm
+from froshe_flight.frames import G_M_S2, quat_conj, quat_mul
 from froshe_flight.params import Params
 
 NAN = float("nan")
+_DEG = math.pi / 180.0
 
 
 @dataclass
@@ -180,27 +181,28 @@ class AttitudeController:
 
     def update(self, q, q_sp, yaw_rate_ff: float = 0.0):
         pr = self.params
-        ez = quat_to_dcm(q)
-        ez = (ez[0][2], ez[1][2], ez[2][2])
-        ezd = quat_to_dcm(q_sp)
-        ezd = (ezd[0][2], ezd[1][2], ezd[2][2])
+        ez, ezd = _body_z(q), _body_z(q_sp)
         q_red = quat_mul(_quat_between(ez, ezd), q)
         q_mix = quat_mul(quat_conj(q_red), q_sp)
         if q_mix[0] < 0:
-            q_mix = tuple(-c for c in q_mix)
+            q_mix = (-q_mix[0], -q_mix[1], -q_mix[2], -q_mix[3])
         w = pr["MC_YAW_WEIGHT"]
         qw, qz = _clip(q_mix[0], -1.0, 1.0), _clip(q_mix[3], -1.0, 1.0)
         qd = quat_mul(q_red, (math.cos(w * math.acos(qw)), 0.0, 0.0, math.sin(w * math.asin(qz))))
         qe = quat_mul(quat_conj(q), qd)
         s = 2.0 if qe[0] >= 0 else -2.0
-        rates = [s * qe[1] * pr["MC_ROLL_P"], s * qe[2] * pr["MC_PITCH_P"], s * qe[3] * pr["MC_YAW_P"]]
-        # yaw-rate feed-forward, expressed in the body frame
-        r = quat_to_dcm(q)
-        rates[0] += r[2][0] * yaw_rate_ff
-        rates[1] += r[2][1] * yaw_rate_ff
-        rates[2] += r[2][2] * yaw_rate_ff
+        # yaw-rate feed-forward about the NED down axis, expressed in the body frame (= ez)
+        rates = (s * qe[1] * pr["MC_ROLL_P"] + ez[0] * yaw_rate_ff,
+                 s * qe[2] * pr["MC_PITCH_P"] + ez[1] * yaw_rate_ff,
+                 s * qe[3] * pr["MC_YAW_P"] + ez[2] * yaw_rate_ff)
         lims = (pr["MC_ROLLRATE_MAX"], pr["MC_PITCHRATE_MAX"], pr["MC_YAWRATE_MAX"])
-        return [_clip(x, -math.radians(m), math.radians(m)) for x, m in zip(rates, lims)]
+        return [_clip(x, -m * _DEG, m * _DEG) for x, m in zip(rates, lims)]
+
+
+def _body_z(q):
+    """Third column of the body->NED rotation: the body z axis in NED."""
+    w, x, y, z = q
+    return (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
 
 
 class RateController:
@@ -217,23 +219,29 @@ class RateController:
         self.rate_dot = [0.0, 0.0, 0.0]
         self._prev = None
 
+    _AXES = (("MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_RR_INT_LIM"),
+             ("MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_PITCHRATE_D", "MC_PR_INT_LIM"),
+             ("MC_YAWRATE_P", "MC_YAWRATE_I", "MC_YAWRATE_D", "MC_YR_INT_LIM"))
+    _I_SHRINK = 1.0 / math.radians(400.0)
+
     def update(self, rates_sp, rates, landed: bool):
         pr, dt = self.params, self.dt
-        if self._prev is not None:
-            a = self._alpha
-            for i in range(3):
-                self.rate_dot[i] += a * ((rates[i] - self._prev[i]) / dt - self.rate_dot[i])
-        self._prev = rates
+        prev, rd, integ = self._prev, self.rate_dot, self.integral
+        a = self._alpha
         out = [0.0, 0.0, 0.0]
-        axes = (("MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_RR_INT_LIM"),
-                ("MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_PITCHRATE_D", "MC_PR_INT_LIM"),
-                ("MC_YAWRATE_P", "MC_YAWRATE_I", "MC_YAWRATE_D", "MC_YR_INT_LIM"))
-        for i, (kp, ki, kd, lim) in enumerate(axes):
-            err = rates_sp[i] - rates[i]
+        for i in range(3):
+            kp, ki, kd, lim = self._AXES[i]
+            rate = rates[i]
+            if prev is not None:
+                rd[i] += a * ((rate - prev[i]) / dt - rd[i])
+            err = rates_sp[i] - rate
             if not landed:
-                shrink = err / math.radians(400.0)
-                self.integral[i] = _clip(
-                    self.integral[i] + max(0.0, 1.0 - shrink * shrink) * pr[ki] * err * dt,
-                    -pr[lim], pr[lim])
-            out[i] = _clip(pr[kp] * err + self.integral[i] - pr[kd] * self.rate_dot[i], -1.0, 1.0)
+                shrink = err * self._I_SHRINK
+                shrink = 1.0 - shrink * shrink
+                x = integ[i] + (shrink if shrink > 0.0 else 0.0) * pr[ki] * err * dt
+                lim = pr[lim]
+                integ[i] = -lim if x < -lim else lim if x > lim else x
+            x = pr[kp] * err + integ[i] - pr[kd] * rd[i]
+            out[i] = -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+        self._prev = rates
         return out

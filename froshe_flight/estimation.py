@@ -17,16 +17,12 @@ from filterpy.kalman import update as kf_update
 
 from froshe_flight.frames import (G_M_S2, GeoOrigin, euler_from_quat, quat_from_euler,
                                   quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm,
-                                  rotate, wrap_pi)
+                                  wrap_pi)
 from froshe_flight.params import Params
 from froshe_flight.sensors import BaroSample, GpsFix
 
 _PX4_PREDICT_S = 0.01   # EKF2_PREDICT_US: PX4's noise figures are per 10 ms prediction step
 _I3 = np.eye(3)
-
-
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 @dataclass
@@ -57,6 +53,8 @@ class Ekf:
         self.P = np.diag([0.1 ** 2] * 3 + [0.5 ** 2] * 3 + [0.5 ** 2] * 3
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
         self._x0 = np.zeros(15)
+        self._F = np.eye(15)
+        self._Q = np.zeros((15, 15))
         self._dv_ned = [0.0, 0.0, 0.0]
         self._dt_sum = 0.0
         self.origin: GeoOrigin | None = None
@@ -78,21 +76,39 @@ class Ekf:
         self.R = quat_to_dcm(self.q)
         self.initialised = True
 
-    def propagate(self, gyro, accel, dt: float, time_us: int) -> None:
-        """Integrate the nominal state over one IMU sample (delta angle / delta velocity)."""
+    def propagate(self, dang, dvel, dt: float, time_us: int) -> None:
+        """Integrate the nominal state over an IMU interval (delta angle, delta velocity, FRD)."""
         self._time_us = time_us
         bg, ba = self.bg, self.ba
-        self.q = quat_normalize(quat_mul(self.q, quat_from_rotvec(
-            (gyro[0] - bg[0]) * dt, (gyro[1] - bg[1]) * dt, (gyro[2] - bg[2]) * dt)))
-        R = self.R = quat_to_dcm(self.q)
-        a = rotate(R, (accel[0] - ba[0], accel[1] - ba[1], accel[2] - ba[2]))
-        v, p, dv = self.v, self.p, self._dv_ned
-        for i in range(3):
-            ai = a[i] + (G_M_S2 if i == 2 else 0.0)
-            p[i] += (v[i] + 0.5 * ai * dt) * dt
-            v[i] += ai * dt
-            dv[i] += a[i] * dt
+        # body-frame delta rotation, second order in the delta angle (|dtheta| << 1 rad)
+        hx, hy, hz = ((dang[0] - bg[0] * dt) * 0.5, (dang[1] - bg[1] * dt) * 0.5,
+                      (dang[2] - bg[2] * dt) * 0.5)
+        hw = 1.0 - 0.5 * (hx * hx + hy * hy + hz * hz)
+        w, x, y, z = self.q
+        w, x, y, z = (w * hw - x * hx - y * hy - z * hz, w * hx + x * hw + y * hz - z * hy,
+                      w * hy - x * hz + y * hw + z * hx, w * hz + x * hy - y * hx + z * hw)
+        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        self.q = q = (w * n, x * n, y * n, z * n)
+        R = self.R = quat_to_dcm(q)
+        fx, fy, fz = dvel[0] - ba[0] * dt, dvel[1] - ba[1] * dt, dvel[2] - ba[2] * dt
+        # NED delta velocity of the specific force, and its mean acceleration
+        a0 = (R[0][0] * fx + R[0][1] * fy + R[0][2] * fz)
+        a1 = (R[1][0] * fx + R[1][1] * fy + R[1][2] * fz)
+        a2 = (R[2][0] * fx + R[2][1] * fy + R[2][2] * fz)
+        dv = self._dv_ned
+        dv[0] += a0
+        dv[1] += a1
+        dv[2] += a2
         self._dt_sum += dt
+        a0, a1, a2 = a0 / dt, a1 / dt, a2 / dt
+        v, p = self.v, self.p
+        g2 = a2 + G_M_S2
+        p[0] += (v[0] + 0.5 * a0 * dt) * dt
+        p[1] += (v[1] + 0.5 * a1 * dt) * dt
+        p[2] += (v[2] + 0.5 * g2 * dt) * dt
+        v[0] += a0 * dt
+        v[1] += a1 * dt
+        v[2] += g2 * dt
 
     def predict_covariance(self) -> None:
         """Propagate P over the IMU samples integrated since the last call."""
@@ -100,36 +116,118 @@ class Ekf:
         if T <= 0.0:
             return
         R = np.array(self.R)
-        f_ned = np.array(self._dv_ned) / T
-        F = np.eye(15)
+        F = self._F
         F[0:3, 9:12] = -R * T
-        F[3:6, 0:3] = -_skew(f_ned) * T
+        f = self._dv_ned
+        F[3:6, 0:3] = np.array([[0.0, f[2], -f[1]], [-f[2], 0.0, f[0]], [f[1], -f[0], 0.0]])
         F[3:6, 12:15] = -R * T
         F[6:9, 3:6] = _I3 * T
         pr = self.params
         k = T * _PX4_PREDICT_S
-        q = np.empty(15)
-        q[0:3] = pr["EKF2_GYR_NOISE"] ** 2 * k
-        q[3:6] = pr["EKF2_ACC_NOISE"] ** 2 * k
-        q[6:9] = 1e-9
-        q[9:12] = pr["EKF2_GYR_B_NOISE"] ** 2 * k
-        q[12:15] = pr["EKF2_ACC_B_NOISE"] ** 2 * k
-        _, self.P = kf_predict(self._x0, self.P, F, np.diag(q))
+        Q = self._Q
+        Q.flat[0:48:16] = pr["EKF2_GYR_NOISE"] ** 2 * k
+        Q.flat[48:96:16] = pr["EKF2_ACC_NOISE"] ** 2 * k
+        Q.flat[96:144:16] = 1e-9
+        Q.flat[144:192:16] = pr["EKF2_GYR_B_NOISE"] ** 2 * k
+        Q.flat[192:240:16] = pr["EKF2_ACC_B_NOISE"] ** 2 * k
+        _, self.P = kf_predict(self._x0, self.P, F, Q)
         self._dv_ned = [0.0, 0.0, 0.0]
         self._dt_sum = 0.0
 
     # --- fusion -------------------------------------------------------------------------
-    def _fuse(self, residual: np.ndarray, H: np.ndarray, R: np.ndarray, gate_sd: float) -> bool:
-        """One correction; rejected (False) if any innovation exceeds its gate."""
-        S = H @ self.P @ H.T + R
-        if np.any(residual ** 2 > gate_sd ** 2 * np.diag(S)):
-            return False
-        dx, P = kf_update(self._x0, self.P, residual, R, H)
-        self.P = 0.5 * (P + P.T)
+    def fuse(self, gps: GpsFix | None = None, baro: BaroSample | None = None,
+             mag: tuple[float, float, float] | None = None) -> None:
+        """Fuse the measurements that arrived on this tick in one stacked correction.
+
+        Each row is gated on its own innovation (EKF2_*_GATE); rejected rows are counted and
+        left out. Without GPS aiding, a fake-position constraint stops horizontal drift.
+        """
+        pr, st = self.params, self.status
+        rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
+        if gps is not None and self._gps_usable(gps):
+            pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
+                                     gps.alt_m)
+            r_h = max(pr["EKF2_GPS_P_NOISE"], gps.eph_m) ** 2
+            r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], gps.epv_m) ** 2
+            r_vel = max(pr["EKF2_GPS_V_NOISE"], gps.sacc_m_s) ** 2
+            for i in range(3):
+                rows.append((pos[i] - self.p[i], 6 + i, 1.0, r_v if i == 2 else r_h, "gps_p"))
+            for i in range(3):
+                rows.append((gps.vel_ned_m_s[i] - self.v[i], 3 + i, 1.0, r_vel, "gps_v"))
+        if baro is not None:
+            if self._baro_ref is None:
+                self._baro_ref = baro.altitude_m + self.p[2]
+            h = baro.altitude_m - self._baro_ref
+            rows.append((h + self.p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
+        if mag is not None:
+            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self.q)[2])
+            rows.append((innov, 2, 1.0, pr["EKF2_HEAD_NOISE"] ** 2, "mag"))
+        if not st.gps_fusing and (baro is not None or mag is not None):
+            rows.append((-self.p[0], 6, 1.0, 0.5 ** 2, "fake"))
+            rows.append((-self.p[1], 7, 1.0, 0.5 ** 2, "fake"))
+        if rows:
+            self._fuse_rows(rows)
+        self._update_health()
+
+    _GATES = {"gps_p": "EKF2_GPS_P_GATE", "gps_v": "EKF2_GPS_V_GATE", "baro": "EKF2_BARO_GATE"}
+
+    def _fuse_rows(self, rows) -> None:
+        P, pr, st = self.P, self.params, self.status
+        keep = []
+        for residual, idx, sign, var, src in rows:
+            gate = pr[self._GATES[src]] if src in self._GATES else 5.0
+            if residual * residual > gate * gate * (P[idx, idx] + var) and src != "fake":
+                if src.startswith("gps"):
+                    st.rejected_gps += 1
+                elif src == "baro":
+                    st.rejected_baro += 1
+                continue
+            keep.append((residual, idx, sign, var))
+        if not keep:
+            return
+        H = np.zeros((len(keep), 15))
+        for k, (_, idx, sign, _) in enumerate(keep):
+            H[k, idx] = sign
+        z = np.array([r[0] for r in keep])
+        R = np.diag([r[3] for r in keep])
+        dx, self.P = kf_update(self._x0, P, z, R, H)
         self._inject(dx)
+
+    def _gps_usable(self, fix: GpsFix) -> bool:
+        """GNSS quality checks and the start/restart of GPS aiding, as EKF2 does."""
+        pr, st = self.params, self.status
+        st.gps_checks_ok = (fix.fix_type >= 3 and fix.eph_m <= pr["EKF2_REQ_EPH"]
+                            and fix.epv_m <= pr["EKF2_REQ_EPV"]
+                            and fix.satellites >= pr["EKF2_REQ_NSATS"]
+                            and fix.sacc_m_s <= pr["EKF2_REQ_SACC"])
+        if not st.gps_checks_ok:
+            self._gps_ok_since_us = None
+            return False
+        if self._gps_ok_since_us is None:
+            self._gps_ok_since_us = fix.time_us
+        self._last_gps_us = fix.time_us
+        if st.gps_fusing:
+            return True
+        if self.origin is None:
+            if (fix.time_us - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
+                return False
+            # start aiding: the EKF origin is this fix, the current height estimate is kept
+            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self.p[2])
+        # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
+        pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
+        self.p[0], self.p[1] = pos[0], pos[1]
+        self.v[:] = list(fix.vel_ned_m_s)
+        for i, var in ((6, fix.eph_m ** 2), (7, fix.eph_m ** 2), (3, fix.sacc_m_s ** 2),
+                       (4, fix.sacc_m_s ** 2), (5, fix.sacc_m_s ** 2)):
+            self.P[i, :] = 0.0
+            self.P[:, i] = 0.0
+            self.P[i, i] = var
+        st.gps_fusing = True
         return True
 
     def _inject(self, dx: np.ndarray) -> None:
+        """Move the nominal state by the estimated error; the error state returns to zero."""
+        dx = dx.tolist()                     # plain floats keep the per-sample loop fast
         self.q = quat_normalize(quat_mul(quat_from_rotvec(dx[0], dx[1], dx[2]), self.q))
         self.R = quat_to_dcm(self.q)
         for i in range(3):
@@ -138,81 +236,12 @@ class Ekf:
             self.bg[i] += dx[9 + i]
             self.ba[i] += dx[12 + i]
 
-    def fuse_gps(self, fix: GpsFix) -> None:
-        pr, st = self.params, self.status
-        st.gps_checks_ok = (fix.fix_type >= 3 and fix.eph_m <= pr["EKF2_REQ_EPH"]
-                            and fix.epv_m <= pr["EKF2_REQ_EPV"]
-                            and fix.satellites >= pr["EKF2_REQ_NSATS"]
-                            and fix.sacc_m_s <= pr["EKF2_REQ_SACC"])
-        if not st.gps_checks_ok:
-            self._gps_ok_since_us = None
-            return
-        if self._gps_ok_since_us is None:
-            self._gps_ok_since_us = fix.time_us
-        self._last_gps_us = fix.time_us
-        if not st.gps_fusing:
-            if self.origin is None:
-                if (fix.time_us - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
-                    return
-                # start aiding: the EKF origin is this fix, the current height estimate is kept
-                self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self.p[2])
-            # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
-            pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg),
-                                     fix.alt_m)
-            self.p[0], self.p[1] = pos[0], pos[1]
-            self.v[:] = list(fix.vel_ned_m_s)
-            for i, var in ((6, fix.eph_m ** 2), (7, fix.eph_m ** 2), (3, fix.sacc_m_s ** 2),
-                           (4, fix.sacc_m_s ** 2), (5, fix.sacc_m_s ** 2)):
-                self.P[i, :] = 0.0
-                self.P[:, i] = 0.0
-                self.P[i, i] = var
-            st.gps_fusing = True
-        pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
-        r_h = max(pr["EKF2_GPS_P_NOISE"], fix.eph_m) ** 2
-        r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], fix.epv_m) ** 2
-        r_vel = max(pr["EKF2_GPS_V_NOISE"], fix.sacc_m_s) ** 2
-        z = np.array([pos[0] - self.p[0], pos[1] - self.p[1], pos[2] - self.p[2],
-                      fix.vel_ned_m_s[0] - self.v[0], fix.vel_ned_m_s[1] - self.v[1],
-                      fix.vel_ned_m_s[2] - self.v[2]])
-        H = np.zeros((6, 15))
-        H[0:3, 6:9] = _I3
-        H[3:6, 3:6] = _I3
-        R = np.diag([r_h, r_h, r_v, r_vel, r_vel, r_vel])
-        if not self._fuse(z, H, R, max(pr["EKF2_GPS_P_GATE"], pr["EKF2_GPS_V_GATE"])):
-            st.rejected_gps += 1
-        self._update_health()
-
-    def fuse_baro(self, baro: BaroSample) -> None:
-        if self._baro_ref is None:
-            self._baro_ref = baro.altitude_m + self.p[2]
-        h = baro.altitude_m - self._baro_ref
-        H = np.zeros((1, 15))
-        H[0, 8] = -1.0
-        R = np.array([[self.params["EKF2_BARO_NOISE"] ** 2]])
-        if not self._fuse(np.array([h + self.p[2]]), H, R, self.params["EKF2_BARO_GATE"]):
-            self.status.rejected_baro += 1
-        if not self.status.gps_fusing:
-            self._fuse_fake_position()
-        self._update_health()
-
-    def _fuse_fake_position(self) -> None:
-        """Without GPS, constrain horizontal drift as EKF2's fake-position fusion does."""
-        H = np.zeros((2, 15))
-        H[0, 6] = H[1, 7] = 1.0
-        self._fuse(np.array([-self.p[0], -self.p[1]]), H, np.diag([0.5 ** 2] * 2), 1e6)
-
     def _mag_heading(self, mag) -> float:
         roll, pitch, _ = euler_from_quat(self.q)
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         mx = mag[0] * cp + mag[1] * sr * sp + mag[2] * cr * sp
         my = mag[1] * cr - mag[2] * sr
         return wrap_pi(math.atan2(-my, mx) + self.declination)
-
-    def fuse_mag(self, mag) -> None:
-        innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self.q)[2])
-        H = np.zeros((1, 15))
-        H[0, 2] = 1.0
-        self._fuse(np.array([innov]), H, np.array([[self.params["EKF2_HEAD_NOISE"] ** 2]]), 5.0)
 
     def _update_health(self) -> None:
         st, P = self.status, self.P

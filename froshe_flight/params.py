@@ -6,7 +6,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
-from typing import Iterator, Mapping
+from typing import Mapping
 
 from froshe_flight.errors import ParamError
 
@@ -67,13 +67,19 @@ def load_definitions(path: Path | None = None) -> dict[str, ParamDef]:
     return defs
 
 
-class Params(Mapping[str, float]):
-    """Current parameter values of one vehicle, validated against their definitions."""
+class Params(dict):
+    """Current parameter values of one vehicle, validated against their definitions.
+
+    A dict so that reads in the control loops run at C speed; every write goes through
+    `set`, which checks name, type and range.
+    """
 
     def __init__(self, defs: Mapping[str, ParamDef] | None = None,
                  overrides: Mapping[str, float] | None = None, source: str = "overrides"):
+        super().__init__()
         self.defs = dict(load_definitions() if defs is None else defs)
-        self._values = {n: d.coerce(d.default) for n, d in self.defs.items()}
+        for n, d in self.defs.items():
+            dict.__setitem__(self, n, d.coerce(d.default))
         for name, value in (overrides or {}).items():
             self.set(name, value, source)
 
@@ -88,17 +94,16 @@ class Params(Mapping[str, float]):
         if name not in self.defs:
             where = f"{source}: " if source else ""
             raise ParamError(f"{where}unknown parameter {name!r}")
-        self._values[name] = self.defs[name].coerce(value, source)
-        return self._values[name]
+        value = self.defs[name].coerce(value, source)
+        dict.__setitem__(self, name, value)
+        return value
 
-    def __getitem__(self, name: str) -> float:
-        try:
-            return self._values[name]
-        except KeyError:
-            raise ParamError(f"unknown parameter {name!r}") from None
+    def __setitem__(self, name: str, value: float) -> None:
+        self.set(name, value)
 
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._values)
+    def __missing__(self, name: str):
+        raise ParamError(f"unknown parameter {name!r}")
 
-    def __len__(self) -> int:
-        return len(self._values)
+    def update(self, *args, **kwargs) -> None:  # keep every write validated
+        for name, value in dict(*args, **kwargs).items():
+            self.set(name, value)

@@ -6,12 +6,13 @@ Several vehicles share one SimClock and step in lockstep (`Simulation`).
 from __future__ import annotations
 
 import math
+from math import sqrt  # rotor thrust fraction -> command (thrust ~ omega^2 ~ command^2)
 from dataclasses import dataclass
 
 import numpy as np
 
 from froshe_flight.airframe import Airframe, load_airframe
-from froshe_flight.allocation import ControlAllocator, motor_command
+from froshe_flight.allocation import ControlAllocator
 from froshe_flight.clock import SimClock
 from froshe_flight.control import (AttitudeController, PositionController, RateController,
                                    Setpoint)
@@ -32,6 +33,7 @@ class Rates:
     rate_control: int
     attitude_control: int
     position_control: int
+    ekf_propagate: int
     ekf_predict: int
     gps: int
     baro: int
@@ -84,7 +86,12 @@ class Vehicle:
         self.yaw_rate_ff = 0.0
         self.rotor_thrust = [0.0] * len(self.airframe.rotors)
         self.ground_down_m = 0.0
+        self.is_landed = True
         self._imu_dt = dt * r.imu
+        self._ekf_dt = dt * r.ekf_propagate
+        if r.ekf_propagate % r.imu:
+            raise ValueError("rates_hz.ekf_propagate must divide rates_hz.imu")
+        self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]   # IMU deltas since propagate
 
     # --- commands ------------------------------------------------------------------------
     def arm(self) -> None:
@@ -113,32 +120,33 @@ class Vehicle:
         r, ekf = self.rates, self.ekf
         time_us = self.clock.time_us
         if tick % r.imu == 0:
-            self.gyro, self.accel = self.imu.sample(self.dyn)
+            self.gyro, self.accel = g, a = self.imu.sample(self.dyn)
+            dt, da, dv = self._imu_dt, self._dang, self._dvel
+            da[0] += g[0] * dt; da[1] += g[1] * dt; da[2] += g[2] * dt
+            dv[0] += a[0] * dt; dv[1] += a[1] * dt; dv[2] += a[2] * dt
+        if tick % r.ekf_propagate == 0:
             if ekf.initialised:
-                ekf.propagate(self.gyro, self.accel, self._imu_dt, time_us)
-        if tick % r.mag == 0:
-            mag = self.mag.sample(self.dyn)
-            if not ekf.initialised:
-                if time_us >= 500_000:               # let the landing gear settle first
-                    ekf.initialise(self.accel, mag)
-            else:
-                ekf.fuse_mag(mag)
+                ekf.propagate(self._dang, self._dvel, self._ekf_dt, time_us)
+            self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        mag = self.mag.sample(self.dyn) if tick % r.mag == 0 else None
         if not ekf.initialised:
+            if mag is not None and time_us >= 500_000:   # let the landing gear settle first
+                ekf.initialise(self.accel, mag)
             return
         if tick % r.ekf_predict == 0:
             ekf.predict_covariance()
-        if tick % r.baro == 0:
-            ekf.fuse_baro(self.baro.sample(self.dyn))
-        if tick % r.gps == 0:
-            fix = self.gps.sample(self.dyn, time_us)
-            if fix is not None:
-                ekf.fuse_gps(fix)
+        baro = self.baro.sample(self.dyn) if tick % r.baro == 0 else None
+        fix = self.gps.sample(self.dyn, time_us) if tick % r.gps == 0 else None
+        if mag is not None or baro is not None or fix is not None:
+            ekf.fuse(fix, baro, mag)
         if not self.armed:
             return
-        landed = self.landed
         if tick % r.position_control == 0:
+            self.is_landed = landed = self.landed
             self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
                 self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
+        else:
+            landed = self.is_landed
         if tick % r.attitude_control == 0:
             self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
         if tick % r.rate_control == 0:
@@ -148,7 +156,7 @@ class Vehicle:
                 self.rates_sp, (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]), landed)
             t = self.torque_sp
             self.rotor_thrust = self.allocator.allocate(t[0], t[1], t[2], self.thrust_sp)
-            self.dyn.set_motor_commands([motor_command(u) for u in self.rotor_thrust])
+            self.dyn.set_motor_commands([sqrt(u) if u > 0.0 else 0.0 for u in self.rotor_thrust])
 
     # --- truth (harness and logs only; never fed back to control) ------------------------
     @property
