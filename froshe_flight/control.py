@@ -58,7 +58,8 @@ class PositionController:
 
     def reset(self) -> None:
         self.vel_int = [0.0, 0.0, 0.0]
-        self.vel_sp = None
+        self.vel_sp = None                # smoothed position-feedback part of the velocity sp
+        self.vel_sp_total = [0.0, 0.0, 0.0]
         self.vel_dot = [0.0, 0.0, 0.0]
         self._v_prev = None
         self.yaw_sp = 0.0
@@ -67,36 +68,39 @@ class PositionController:
         """Returns (q_sp, collective thrust in [0, 1], yaw-rate feed-forward)."""
         pr, dt = self.params, self.dt
         hover = pr["MPC_THR_HOVER"]
-        # velocity setpoint: P on position (+ feed-forward), PX4's per-axis semantics
-        v_sp = [0.0, 0.0, 0.0]
+        # velocity setpoint = feed-forward + P on position error (PX4's per-axis semantics).
+        # The P part approaches on a profile that can stop at MPC_ACC_HOR and is slewed at the
+        # acceleration limits (PX4's position smoothing); feed-forwards pass through untouched.
+        ff = [0.0 if math.isnan(x) else x for x in sp.velocity]
+        fb = [0.0, 0.0, 0.0]
         for i, kp in ((0, pr["MPC_XY_P"]), (1, pr["MPC_XY_P"]), (2, pr["MPC_Z_P"])):
-            ff = sp.velocity[i]
-            ff = 0.0 if math.isnan(ff) else ff
             p = sp.position[i]
-            v_sp[i] = ff + (kp * (p - pos[i]) if not math.isnan(p) else 0.0)
-        # approach profile: never ask for more speed than can be stopped at MPC_ACC_HOR
-        ex = (0.0 if math.isnan(sp.position[0]) else sp.position[0] - pos[0])
-        ey = (0.0 if math.isnan(sp.position[1]) else sp.position[1] - pos[1])
-        dist = math.hypot(ex, ey)
-        v_max = min(pr["MPC_XY_VEL_MAX"], math.sqrt(2.0 * pr["MPC_ACC_HOR"] * dist)
-                    + math.hypot(*(0.0 if math.isnan(v) else v for v in sp.velocity[:2])))
-        v_max = min(v_max, pr["MPC_XY_VEL_MAX"])
-        vxy = math.hypot(v_sp[0], v_sp[1])
+            if not math.isnan(p):
+                fb[i] = kp * (p - pos[i])
+        dist = math.hypot(fb[0], fb[1]) / pr["MPC_XY_P"] if pr["MPC_XY_P"] > 0 else 0.0
+        v_max = min(pr["MPC_XY_VEL_MAX"], math.sqrt(2.0 * pr["MPC_ACC_HOR"] * dist))
+        vxy = math.hypot(fb[0], fb[1])
         if vxy > v_max:
-            v_sp[0] *= v_max / vxy
-            v_sp[1] *= v_max / vxy
-        v_sp[2] = _clip(v_sp[2], -pr["MPC_Z_VEL_MAX_UP"], pr["MPC_Z_VEL_MAX_DN"])
-        # slew the velocity setpoint at the acceleration limits (PX4's trajectory smoothing)
-        if self.vel_sp is None:
-            self.vel_sp = list(vel)
+            fb[0] *= v_max / vxy
+            fb[1] *= v_max / vxy
+        if self.vel_sp is None:                          # start from the current motion
+            self.vel_sp = [vel[0] - ff[0], vel[1] - ff[1], vel[2] - ff[2]]
         prev = self.vel_sp
-        dvx, dvy = v_sp[0] - prev[0], v_sp[1] - prev[1]
+        dvx, dvy = fb[0] - prev[0], fb[1] - prev[1]
         dmax = pr["MPC_ACC_HOR"] * dt
         dn = math.hypot(dvx, dvy)
         if dn > dmax:
             dvx, dvy = dvx * dmax / dn, dvy * dmax / dn
-        dvz = _clip(v_sp[2] - prev[2], -pr["MPC_ACC_UP_MAX"] * dt, pr["MPC_ACC_DOWN_MAX"] * dt)
-        self.vel_sp = v_sp = [prev[0] + dvx, prev[1] + dvy, prev[2] + dvz]
+        dvz = _clip(fb[2] - prev[2], -pr["MPC_ACC_UP_MAX"] * dt, pr["MPC_ACC_DOWN_MAX"] * dt)
+        self.vel_sp = fb = [prev[0] + dvx, prev[1] + dvy, prev[2] + dvz]
+        slew_acc = (dvx / dt, dvy / dt, dvz / dt)       # feed-forward of the smoothed part
+        v_sp = [ff[0] + fb[0], ff[1] + fb[1], ff[2] + fb[2]]
+        vxy = math.hypot(v_sp[0], v_sp[1])
+        if vxy > pr["MPC_XY_VEL_MAX"]:
+            v_sp[0] *= pr["MPC_XY_VEL_MAX"] / vxy
+            v_sp[1] *= pr["MPC_XY_VEL_MAX"] / vxy
+        v_sp[2] = _clip(v_sp[2], -pr["MPC_Z_VEL_MAX_UP"], pr["MPC_Z_VEL_MAX_DN"])
+        self.vel_sp_total = v_sp
 
         # velocity PID -> acceleration setpoint (derivative on the filtered measurement)
         if self._v_prev is not None:
@@ -113,7 +117,8 @@ class PositionController:
                 lim = 3.0 if i < 2 else G_M_S2 * 0.5
                 self.vel_int[i] = _clip(self.vel_int[i] + ki * err * dt, -lim, lim)
             ff = sp.acceleration[i]
-            acc[i] = kp * err + self.vel_int[i] - kd * self.vel_dot[i] + (0.0 if math.isnan(ff) else ff)
+            acc[i] = (kp * err + self.vel_int[i] - kd * self.vel_dot[i] + slew_acc[i]
+                      + (0.0 if math.isnan(ff) else ff))
 
         # acceleration -> thrust vector (PX4 _accelerationControl), tilt limited
         bz = [-acc[0], -acc[1], G_M_S2]

@@ -140,7 +140,8 @@ class Ekf:
         """Fuse the measurements that arrived on this tick in one stacked correction.
 
         Each row is gated on its own innovation (EKF2_*_GATE); rejected rows are counted and
-        left out. Without GPS aiding, a fake-position constraint stops horizontal drift.
+        left out. Before GPS aiding first starts, a fake-position constraint stops horizontal
+        drift (EKF2 on the ground); a later GPS outage is flown by dead reckoning.
         """
         pr, st = self.params, self.status
         rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
@@ -162,7 +163,7 @@ class Ekf:
         if mag is not None:
             innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self.q)[2])
             rows.append((innov, 2, 1.0, pr["EKF2_HEAD_NOISE"] ** 2, "mag"))
-        if not st.gps_fusing and (baro is not None or mag is not None):
+        if self.origin is None and (baro is not None or mag is not None):
             rows.append((-self.p[0], 6, 1.0, 0.5 ** 2, "fake"))
             rows.append((-self.p[1], 7, 1.0, 0.5 ** 2, "fake"))
         if rows:

@@ -1,0 +1,82 @@
+"""`froshe` console script: one entry point, one subcommand per job."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from froshe_flight.errors import FlightCoreError
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from froshe_flight.fly import fly_pattern, plot_track
+    from froshe_flight.settings import load_settings
+
+    settings = load_settings(args.settings)
+    print(f"-- Flying '{args.pattern}' with {args.airframe} (seed {args.seed})")
+    wall0 = time.perf_counter()
+    flight, summary = fly_pattern(args.pattern, args.airframe, args.seed, args.altitude, settings)
+    wall = time.perf_counter() - wall0
+    summary["wall_time_s"] = round(wall, 3)
+    summary["real_time_factor"] = round(summary["sim_time_s"] / wall, 1)
+    out = Path(args.out or f"out/fly-{args.pattern}")
+    out.mkdir(parents=True, exist_ok=True)
+    flight.recorder.write_csv(out / "track.csv")
+    plot_track(flight, out / "track.png", f"froshe fly {args.pattern} ({args.airframe})")
+    ekf = summary["ekf"]
+    print(f"EKF       position RMS {ekf['position_rms_m']:.3f} m | velocity RMS "
+          f"{ekf['velocity_rms_m_s']:.3f} m/s | attitude RMS {ekf['attitude_rms_deg']:.2f} deg")
+    if "hover" in summary:
+        h = summary["hover"]
+        print(f"HOVER     horizontal RMS {h['horizontal_rms_m']:.3f} m | vertical RMS "
+              f"{h['vertical_rms_m']:.3f} m")
+    if "step" in summary:
+        s = summary["step"]
+        print(f"STEP      within 0.2 m after {s['settle_time_s']:.2f} s | overshoot "
+              f"{s['overshoot_pct']:.1f} % | max speed {s['max_horizontal_speed_m_s']:.2f} m/s")
+    if "square" in summary:
+        s = summary["square"]
+        print(f"SQUARE    tracking RMS {s['horizontal_rms_m']:.3f} m | EKF position RMS "
+              f"{s['ekf_position_rms_m']:.3f} m")
+    print(f"SIM TIME -- {summary['sim_time_s']:.2f} s | WALL TIME -- {wall:.2f} s | "
+          f"REAL-TIME FACTOR -- {summary['real_time_factor']:.1f} x")
+    print(f"Track: {out / 'track.csv'}  Plot: {out / 'track.png'}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from froshe_flight.airframe import available
+    from froshe_flight.fly import PATTERNS
+
+    parser = argparse.ArgumentParser(prog="froshe", description=__doc__,
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    fly = sub.add_parser("fly", help="fly a scripted pattern on one simulated vehicle",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    fly.add_argument("--pattern", choices=PATTERNS, default="square")
+    fly.add_argument("--airframe", choices=available(), default="x500")
+    fly.add_argument("--seed", type=int, default=0)
+    fly.add_argument("--altitude", type=float, default=2.0, help="metres above ground")
+    fly.add_argument("--settings", type=Path, default=None,
+                     help="TOML file overriding froshe_flight/data/simulation.toml")
+    fly.add_argument("--out", default=None, help="output folder (default out/fly-PATTERN)")
+    fly.add_argument("--json", default=None, help="write the summary figures to this file")
+    fly.set_defaults(func=_fly)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except FlightCoreError as exc:
+        print(f"froshe: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

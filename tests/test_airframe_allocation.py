@@ -1,0 +1,107 @@
+"""Airframe data from the JSBSim model, refusal of inconsistent models, control allocation."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import vehicle_models
+from froshe_flight.airframe import load_airframe, parse_model
+from froshe_flight.allocation import ControlAllocator
+from froshe_flight.errors import ModelError
+
+X500_XML = vehicle_models.root_dir() / "aircraft" / "x500" / "x500.xml"
+
+
+def test_x500_figures_come_from_the_model():
+    a = load_airframe("x500")
+    assert a.mass_kg == pytest.approx(2.064)
+    assert a.inertia_kgm2 == pytest.approx((0.021667, 0.021667, 0.04))
+    assert a.kf_n_per_rad2_s2 == 8.54858e-06 and a.km_m == 0.016 and a.omega_max_rad_s == 1000
+    assert [r.position_frd_m[:2] for r in a.rotors] == [
+        (0.174, 0.174), (-0.174, -0.174), (0.174, -0.174), (-0.174, 0.174)]
+    assert [r.spin for r in a.rotors] == [1, 1, -1, -1]
+    assert all(r.axis_frd == (0.0, 0.0, -1.0) for r in a.rotors)
+    assert a.hover_thrust_norm == pytest.approx(0.592, abs=1e-3)
+
+
+def _variant(tmp_path, old, new):
+    text = X500_XML.read_text()
+    assert old in text
+    path = tmp_path / "x500.xml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def test_spin_directions_not_summing_to_zero_are_refused(tmp_path):
+    path = _variant(tmp_path, '<property value="-1">rotor/spin[2]</property>',
+                    '<property value="1">rotor/spin[2]</property>')
+    with pytest.raises(ModelError, match="spin directions sum to 2"):
+        parse_model(path)
+
+
+def test_zero_arm_length_is_refused(tmp_path):
+    path = _variant(tmp_path, "<x>-0.174</x><y>0.174</y><z>0.060</z>",
+                    "<x>0</x><y>0</y><z>0.060</z>")
+    with pytest.raises(ModelError, match="rotor 0: zero arm length"):
+        parse_model(path)
+
+
+def test_missing_rotor_is_refused(tmp_path):
+    path = _variant(tmp_path, 'name="rotor-1-thrust"', 'name="rotor-9-thrust"')
+    with pytest.raises(ModelError, match="numbered rotor-0-thrust"):
+        parse_model(path)
+
+
+def test_malformed_xml_and_missing_mass_are_refused(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<fdm_config><mass_balance>")
+    with pytest.raises(ModelError, match="cannot parse JSBSim model"):
+        parse_model(bad)
+    path = _variant(tmp_path, '<emptywt unit="KG">2.064</emptywt>', "")
+    with pytest.raises(ModelError, match="missing mass_balance/emptywt"):
+        parse_model(path)
+
+
+def test_unknown_airframe_lists_the_available_ones():
+    with pytest.raises(ModelError, match="unknown airframe 'x900'.*x500"):
+        load_airframe("x900")
+
+
+def test_model_loads_without_output_on_stdout():
+    code = ("from froshe_flight.airframe import load_airframe\n"
+            "from froshe_flight.dynamics import JSBSimDynamics\n"
+            "d = JSBSimDynamics(load_airframe('x500'), 0.004, 47.0, 8.0, 400.0)\n"
+            "for _ in range(250): d.step()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout == ""
+
+
+def test_allocation_reproduces_commanded_wrench_when_unsaturated():
+    alloc = ControlAllocator(load_airframe("x500"))
+    thrust_only = alloc.wrench(alloc.allocate(0.0, 0.0, 0.0, 0.5))
+    assert thrust_only[:3] == pytest.approx([0, 0, 0], abs=1e-9)
+    assert thrust_only[3] == pytest.approx(0.5 * 4 * 8.54858, rel=1e-9)
+    unit = {k: alloc.wrench(alloc.allocate(*(0.1 * (np.arange(3) == k)), 0.5)) - thrust_only
+            for k in range(3)}
+    for k in range(3):
+        others = [j for j in range(4) if j != k]
+        assert np.abs(unit[k][others]).max() < 0.01 * abs(unit[k][k])
+    # linear: a combined command is the sum of its parts within 1 %
+    combined = alloc.wrench(alloc.allocate(0.1, 0.1, 0.1, 0.5)) - thrust_only
+    expected = unit[0] + unit[1] + unit[2]
+    assert np.allclose(combined, expected, rtol=0.01, atol=1e-6)
+
+
+def test_saturation_keeps_thrust_and_roll_pitch_and_gives_yaw():
+    alloc = ControlAllocator(load_airframe("x500"))
+    ref = alloc.wrench(alloc.allocate(0.1, -0.05, 0.0, 0.8))
+    w = alloc.wrench(alloc.allocate(0.1, -0.05, 0.6, 0.8))   # yaw pushes motors past 1
+    assert alloc.saturated or max(alloc.allocate(0.1, -0.05, 0.6, 0.8)) <= 1.0
+    assert w[0] == pytest.approx(ref[0], rel=0.01) and w[1] == pytest.approx(ref[1], rel=0.01)
+    assert w[3] == pytest.approx(ref[3], rel=0.05)
+    full_yaw = alloc.effectiveness @ (alloc.mix[:, 2] * 0.6) * 8.54858
+    assert 0 < w[2] < full_yaw[2]

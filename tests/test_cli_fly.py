@@ -1,0 +1,63 @@
+"""`froshe fly` end to end, from the source tree and from a plain (non-editable) install."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from froshe_flight.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_froshe_fly_writes_track_plot_and_summary(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["fly", "--pattern", "step", "--seed", "4", "--out", str(out),
+               "--json", str(tmp_path / "s.json")])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "SIM TIME --" in printed and "REAL-TIME FACTOR --" in printed
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["step"]["overshoot_pct"] <= 10.0
+    assert summary["real_time_factor"] > 1.0
+    header = (out / "track.csv").read_text().splitlines()[0]
+    assert header.startswith("t_s,true_n_m")
+    assert (out / "track.png").stat().st_size > 10_000
+
+
+def test_bad_settings_file_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rates_hz]\ngps = 7\n")
+    assert main(["fly", "--settings", str(bad), "--out", str(tmp_path)]) == 2
+    assert "rates_hz.gps: rate 7 Hz does not divide the physics rate" in capsys.readouterr().err
+
+
+def test_non_editable_install_flies(tmp_path):
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                    "--no-build-isolation", "--target", str(target), str(REPO)],
+                   check=True, capture_output=True)
+    assert (target / "vehicle_models" / "aircraft" / "x500" / "x500.xml").is_file()
+    assert (target / "froshe_flight" / "data" / "params.toml").is_file()
+    env = {**os.environ, "PYTHONPATH": str(target), "MPLBACKEND": "Agg"}
+    script = target / "bin" / "froshe"
+    run = subprocess.run([sys.executable, str(script), "fly", "--pattern", "hover", "--out",
+                          str(tmp_path / "o"), "--json", str(tmp_path / "h.json")],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    check = subprocess.run([sys.executable, "-c", "import froshe_flight; print(froshe_flight.__file__)"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, check=True)
+    assert check.stdout.startswith(str(target))
+    assert json.loads((tmp_path / "h.json").read_text())["hover"]["horizontal_rms_m"] <= 0.15
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["fly", "--help"]])
+def test_help_shows_defaults(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    assert "froshe" in capsys.readouterr().out

@@ -1,0 +1,105 @@
+"""The flight core flies on its own estimate: numbers on the truth track, default noise."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from froshe_flight.control import Setpoint
+from froshe_flight.fly import fly_pattern, new_flight, takeoff
+from froshe_flight.track import columns
+
+
+def test_hover_at_2m_for_30s():
+    _, s = fly_pattern("hover", seed=1)
+    assert s["hover"]["horizontal_rms_m"] <= 0.15
+    assert s["hover"]["vertical_rms_m"] <= 0.10
+
+
+def test_ekf_over_a_10m_square_at_2m_s(square_flight):
+    flight, s = square_flight
+    t0, t1 = flight.phases["square"]
+    assert t1 - t0 >= 60.0
+    sq = s["square"]
+    assert sq["ekf_position_rms_m"] <= 0.3
+    assert sq["ekf_velocity_rms_m_s"] <= 0.2
+    assert sq["ekf_attitude_rms_deg"] <= 2.0
+    # it really flew the square: the track spans 10 m in north and east
+    track = flight.recorder.array()
+    p = columns(track, "true_n_m", "true_e_m")
+    assert np.ptp(p[:, 0]) > 9.5 and np.ptp(p[:, 1]) > 9.5
+
+
+def test_gps_outage_of_5s_then_recovery_within_5s():
+    f = new_flight(seed=5)
+    v = f.vehicle
+    takeoff(f, 2.0)
+    n0, e0, d0 = v.setpoint.position
+    v.setpoint = Setpoint(position=(n0 + 10.0, e0, d0), yaw=v.setpoint.yaw)
+    f.run(1.0)
+    v.gps.enabled = False
+    lowest = []
+    f.run(5.0, lambda: lowest.append(v.dyn.height_agl_m()))
+    assert min(lowest) > 1.0                                  # stayed airborne
+    assert all(math.isfinite(x) for x in (*v.ekf.p, *v.ekf.v, *v.ekf.q))
+    assert not v.ekf.status.gps_fusing
+    v.gps.enabled = True
+    f.run(5.0)
+    assert v.ekf.status.gps_fusing
+    err = np.subtract(v.ekf.p, v.truth_position_ned())
+    assert np.linalg.norm(err) < 0.3
+    assert np.linalg.norm(np.subtract(v.ekf.v, v.truth_velocity_ned())) < 0.2
+
+
+def test_10m_horizontal_step():
+    flight, s = fly_pattern("step", seed=2)
+    step = s["step"]
+    assert step["settle_time_s"] <= 10.0
+    assert step["overshoot_pct"] <= 10.0
+    assert step["max_horizontal_speed_m_s"] <= 1.1 * flight.vehicle.params["MPC_XY_VEL_MAX"]
+
+
+def test_ten_minutes_of_random_setpoints_in_a_40m_box():
+    f = new_flight(seed=11)
+    v = f.vehicle
+    takeoff(f, 3.0)
+    rng = np.random.default_rng(11)
+    ground = v.ground_down_m
+    worst = {"agl": math.inf, "u_min": math.inf, "u_max": -math.inf, "finite": True}
+
+    def check():
+        u = v.rotor_thrust
+        worst["u_min"] = min(worst["u_min"], min(u))
+        worst["u_max"] = max(worst["u_max"], max(u))
+        worst["agl"] = min(worst["agl"], v.dyn.height_agl_m())
+        if not (math.isfinite(v.ekf.p[0]) and math.isfinite(v.dyn.height_agl_m())):
+            worst["finite"] = False
+
+    elapsed = 0.0
+    while elapsed < 600.0:
+        n, e = rng.uniform(-20.0, 20.0, 2)
+        v.setpoint = Setpoint(position=(n, e, ground - rng.uniform(1.0, 10.0)),
+                              yaw=rng.uniform(-math.pi, math.pi))
+        hold = float(rng.uniform(4.0, 12.0))
+        f.run(hold, check)
+        elapsed += hold
+    assert worst["finite"]
+    assert worst["agl"] > 0.5                    # never struck the ground (CG 0.2 m above feet)
+    assert 0.0 <= worst["u_min"] and worst["u_max"] <= 1.0
+    cmds = v.dyn.motor_commands()
+    assert all(0.0 <= c <= 1.0 for c in cmds)
+
+
+def _short_track(seed):
+    f = new_flight(seed=seed)
+    takeoff(f, 2.0)
+    f.run(3.0)
+    return f.recorder.array()
+
+
+def test_same_seed_same_track_bit_for_bit_other_seed_differs():
+    a, b, c = _short_track(7), _short_track(7), _short_track(8)
+    assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+    n = min(len(a), len(c))
+    assert not np.array_equal(a[:n, 10:13], c[:n, 10:13])
