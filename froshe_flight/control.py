@@ -187,21 +187,27 @@ class AttitudeController:
     def update(self, q, q_sp, yaw_rate_ff: float = 0.0):
         pr = self.params
         ez, ezd = _body_z(q), _body_z(q_sp)
-        q_red = quat_mul(_quat_between(ez, ezd), q)
-        q_mix = quat_mul(quat_conj(q_red), q_sp)
-        if q_mix[0] < 0:
-            q_mix = (-q_mix[0], -q_mix[1], -q_mix[2], -q_mix[3])
+        q_red = quat_mul(_quat_between(ez, ezd), q)          # tilt-only setpoint
+        q_mix = quat_mul(quat_conj(q_red), q_sp)              # remaining rotation: yaw only
+        mw, mz = (q_mix[0], q_mix[3]) if q_mix[0] >= 0 else (-q_mix[0], -q_mix[3])
         w = pr["MC_YAW_WEIGHT"]
-        qw, qz = _clip(q_mix[0], -1.0, 1.0), _clip(q_mix[3], -1.0, 1.0)
-        qd = quat_mul(q_red, (math.cos(w * math.acos(qw)), 0.0, 0.0, math.sin(w * math.asin(qz))))
+        mw = 1.0 if mw > 1.0 else mw
+        mz = -1.0 if mz < -1.0 else 1.0 if mz > 1.0 else mz
+        cw, sz = math.cos(w * math.acos(mw)), math.sin(w * math.asin(mz))
+        rw, rx, ry, rz = q_red                                # q_red (x) (cw, 0, 0, sz)
+        qd = (rw * cw - rz * sz, rx * cw + ry * sz, ry * cw - rx * sz, rz * cw + rw * sz)
         qe = quat_mul(quat_conj(q), qd)
         s = 2.0 if qe[0] >= 0 else -2.0
         # yaw-rate feed-forward about the NED down axis, expressed in the body frame (= ez)
-        rates = (s * qe[1] * pr["MC_ROLL_P"] + ez[0] * yaw_rate_ff,
-                 s * qe[2] * pr["MC_PITCH_P"] + ez[1] * yaw_rate_ff,
-                 s * qe[3] * pr["MC_YAW_P"] + ez[2] * yaw_rate_ff)
-        lims = (pr["MC_ROLLRATE_MAX"], pr["MC_PITCHRATE_MAX"], pr["MC_YAWRATE_MAX"])
-        return [_clip(x, -m * _DEG, m * _DEG) for x, m in zip(rates, lims)]
+        r0 = s * qe[1] * pr["MC_ROLL_P"] + ez[0] * yaw_rate_ff
+        r1 = s * qe[2] * pr["MC_PITCH_P"] + ez[1] * yaw_rate_ff
+        r2 = s * qe[3] * pr["MC_YAW_P"] + ez[2] * yaw_rate_ff
+        m0 = pr["MC_ROLLRATE_MAX"] * _DEG
+        m1 = pr["MC_PITCHRATE_MAX"] * _DEG
+        m2 = pr["MC_YAWRATE_MAX"] * _DEG
+        return [-m0 if r0 < -m0 else m0 if r0 > m0 else r0,
+                -m1 if r1 < -m1 else m1 if r1 > m1 else r1,
+                -m2 if r2 < -m2 else m2 if r2 > m2 else r2]
 
 
 def _body_z(q):

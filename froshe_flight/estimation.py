@@ -55,6 +55,7 @@ class Ekf:
         self._x0 = np.zeros(15)
         self._F = np.eye(15)
         self._Q = np.zeros((15, 15))
+        self._q_key: tuple | None = None
         self._dv_ned = [0.0, 0.0, 0.0]
         self._dt_sum = 0.0
         self.origin: GeoOrigin | None = None
@@ -115,24 +116,29 @@ class Ekf:
         T = self._dt_sum
         if T <= 0.0:
             return
-        R = np.array(self.R)
         F = self._F
-        F[0:3, 9:12] = -R * T
+        mR = -np.array(self.R) * T
+        F[0:3, 9:12] = mR
+        F[3:6, 12:15] = mR
         f = self._dv_ned
-        F[3:6, 0:3] = np.array([[0.0, f[2], -f[1]], [-f[2], 0.0, f[0]], [f[1], -f[0], 0.0]])
-        F[3:6, 12:15] = -R * T
-        F[6:9, 3:6] = _I3 * T
-        pr = self.params
-        k = T * _PX4_PREDICT_S
-        Q = self._Q
-        Q.flat[0:48:16] = pr["EKF2_GYR_NOISE"] ** 2 * k
-        Q.flat[48:96:16] = pr["EKF2_ACC_NOISE"] ** 2 * k
-        Q.flat[96:144:16] = 1e-9
-        Q.flat[144:192:16] = pr["EKF2_GYR_B_NOISE"] ** 2 * k
-        Q.flat[192:240:16] = pr["EKF2_ACC_B_NOISE"] ** 2 * k
+        F[3:6, 0:3] = ((0.0, f[2], -f[1]), (-f[2], 0.0, f[0]), (f[1], -f[0], 0.0))
+        F[6, 3] = F[7, 4] = F[8, 5] = T
+        Q = self._process_noise(T)
         _, self.P = kf_predict(self._x0, self.P, F, Q)
         self._dv_ned = [0.0, 0.0, 0.0]
         self._dt_sum = 0.0
+
+    def _process_noise(self, T: float) -> np.ndarray:
+        """Q for a prediction over T seconds, rebuilt only when T or the EKF2 noise changes."""
+        pr = self.params
+        key = (T, pr["EKF2_GYR_NOISE"], pr["EKF2_ACC_NOISE"], pr["EKF2_GYR_B_NOISE"],
+               pr["EKF2_ACC_B_NOISE"])
+        if key != self._q_key:
+            k = T * _PX4_PREDICT_S
+            self._Q = np.diag([key[1] ** 2 * k] * 3 + [key[2] ** 2 * k] * 3 + [1e-9] * 3
+                              + [key[3] ** 2 * k] * 3 + [key[4] ** 2 * k] * 3)
+            self._q_key = key
+        return self._Q
 
     # --- fusion -------------------------------------------------------------------------
     def fuse(self, gps: GpsFix | None = None, baro: BaroSample | None = None,

@@ -22,8 +22,8 @@ class Imu:
         dt = 1.0 / rate_hz
         self.gyro_walk = cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt)
         self.accel_walk = cfg["accel_bias_walk_m_s3"] * math.sqrt(dt)
-        self.gyro_bias = list(rng.normal(0.0, cfg["gyro_bias_rad_s"], 3))
-        self.accel_bias = list(rng.normal(0.0, cfg["accel_bias_m_s2"], 3))
+        self.gyro_bias = rng.normal(0.0, cfg["gyro_bias_rad_s"], 3).tolist()   # plain floats
+        self.accel_bias = rng.normal(0.0, cfg["accel_bias_m_s2"], 3).tolist()
         self._noise: list[list[float]] = []
         self._i = 0
 
@@ -75,7 +75,7 @@ class Gps:
         c = self.cfg
         lat, lon, alt = dyn.geodetic_rad()
         vn, ve, vd = dyn.velocity_ned_m_s()
-        dn, de, dd, nvn, nve, nvd = self.rng.standard_normal(6)
+        dn, de, dd, nvn, nve, nvd = self.rng.standard_normal(6).tolist()
         r_earth = 6378137.0
         lat_deg = math.degrees(lat + dn * c["position_noise_h_m"] / r_earth)
         lon_deg = math.degrees(lon + de * c["position_noise_h_m"] / (r_earth * math.cos(lat)))
@@ -111,7 +111,7 @@ class Barometer:
 
     def sample(self, dyn: JSBSimDynamics) -> BaroSample:
         alt = dyn.geodetic_rad()[2]
-        n, w = self.rng.standard_normal(2)
+        n, w = self.rng.standard_normal(2).tolist()
         self.offset_m += self.drift * w
         p = pressure_pa(alt + self.offset_m) + self.noise_pa * n
         return BaroSample(p, pressure_altitude_m(p), 15.0 - 6.5e-3 * alt)
@@ -126,6 +126,6 @@ class Magnetometer:
     def sample(self, dyn: JSBSimDynamics) -> tuple[float, float, float]:
         """Earth field in body FRD, gauss."""
         b = rotate_transposed(quat_to_dcm(dyn.quaternion()), self.field_ned)
-        n = self.rng.standard_normal(3)
+        n = self.rng.standard_normal(3).tolist()
         s = self.noise
         return (b[0] + s * n[0], b[1] + s * n[1], b[2] + s * n[2])
