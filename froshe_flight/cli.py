@@ -48,6 +48,21 @@ def _fly(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sitl(args: argparse.Namespace) -> int:
+    from froshe_flight.sitl import serve
+
+    try:
+        home = tuple(float(x) for x in args.home.split(","))
+        if len(home) != 3:
+            raise ValueError
+    except ValueError:
+        print(f"froshe: error: --home must be LAT,LON,ALT, got {args.home!r}", file=sys.stderr)
+        return 2
+    return serve(args.vehicles, args.speed_factor, home, args.airframe.split(","), args.seed,
+                 Path(args.state_dir), Path(args.tlog) if args.tlog else None, args.host,
+                 args.duration, out=print)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from froshe_flight.airframe import available
     from froshe_flight.fly import PATTERNS
@@ -66,6 +81,22 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--out", default=None, help="output folder (default out/fly-PATTERN)")
     fly.add_argument("--json", default=None, help="write the summary figures to this file")
     fly.set_defaults(func=_fly)
+
+    sitl = sub.add_parser("sitl", help="run N emulated PX4 vehicles on PX4 SITL's UDP ports",
+                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    sitl.add_argument("--vehicles", type=int, default=1)
+    sitl.add_argument("--speed-factor", type=float, default=1.0,
+                      help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR)")
+    sitl.add_argument("--home", default="47.397742,8.545594,488.0", help="LAT,LON,ALT of vehicle 0")
+    sitl.add_argument("--airframe", default="x500", help="airframe, or a comma list per vehicle")
+    sitl.add_argument("--seed", type=int, default=0)
+    sitl.add_argument("--state-dir", default=".froshe/sitl",
+                      help="where each instance keeps its parameters")
+    sitl.add_argument("--tlog", default=None, help="folder for per-link .tlog recordings")
+    sitl.add_argument("--host", default="127.0.0.1", help="address the links bind and send to")
+    sitl.add_argument("--duration", type=float, default=None,
+                      help="stop after this many simulated seconds (default: run until Ctrl-C)")
+    sitl.set_defaults(func=_sitl)
     return parser
 
 

@@ -45,6 +45,14 @@ class Rates:
                       for name in cls.__dataclass_fields__})
 
 
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """Offboard attitude (q) or body-rate target with collective thrust in [0, 1]."""
+    q: tuple[float, float, float, float] | None
+    body_rates: tuple[float, float, float]
+    thrust: float
+
+
 class Vehicle:
     """A simulated multirotor flying its setpoint on its own estimated state."""
 
@@ -77,6 +85,8 @@ class Vehicle:
         self.allocator = ControlAllocator(self.airframe)
         self.armed = False
         self.setpoint = Setpoint()
+        self.attitude_target: AttitudeTarget | None = None    # offboard attitude/rate control
+        self.last_gps = None
         self.gyro = (0.0, 0.0, 0.0)
         self.accel = (0.0, 0.0, 0.0)
         self.q_sp = (1.0, 0.0, 0.0, 0.0)
@@ -137,18 +147,29 @@ class Vehicle:
             ekf.predict_covariance()
         baro = self.baro.sample(self.dyn) if tick % r.baro == 0 else None
         fix = self.gps.sample(self.dyn, time_us) if tick % r.gps == 0 else None
+        if fix is not None:
+            self.last_gps = fix
         if mag is not None or baro is not None or fix is not None:
             ekf.fuse(fix, baro, mag)
         if not self.armed:
             return
+        att = self.attitude_target
         if tick % r.position_control == 0:
             self.is_landed = landed = self.landed
-            self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
-                self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
+            if att is None:
+                self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
+                    self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
+            else:
+                self.position_control.reset()
+                self.q_sp = att.q if att.q is not None else ekf.q
+                self.thrust_sp, self.yaw_rate_ff = att.thrust, 0.0
         else:
             landed = self.is_landed
         if tick % r.attitude_control == 0:
-            self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
+            if att is not None and att.q is None:
+                self.rates_sp = list(att.body_rates)
+            else:
+                self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
         if tick % r.rate_control == 0:
             bg = ekf.bg
             g = self.gyro

@@ -1,0 +1,442 @@
+"""The emulated PX4 autopilot of one vehicle: MAVLink endpoint, commander, parameters.
+
+It speaks MAVLink 2 as PX4 SITL does (sysid instance+1, compid 1, PX4 heartbeat, streams
+at PX4's default rates per link kind) and answers every command with PX4's COMMAND_ACK.
+All of it runs on the simulation clock; `Simulation` steps it in lockstep with the others.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from froshe_flight.commander import (ACCEPTED, DENIED, FAILED, INFO, TEMPORARILY_REJECTED,
+                                     UNSUPPORTED, WARNING, Commander, FORCE_MAGIC)
+from froshe_flight.control import NAN, Setpoint
+from froshe_flight.geofence import FenceError, shapes_from_items
+from froshe_flight.mavlink import streams
+from froshe_flight.mavlink.link import LinkKind, MavlinkLink
+from froshe_flight.mavlink.mission import MissionServer
+from froshe_flight.mavlink.parameters import ParamServer
+from froshe_flight.modes import Px4Mode
+from froshe_flight.vehicle import AttitudeTarget, Vehicle
+
+M = mavlink
+INT32_MAX = 2 ** 31 - 1
+_SETPOINT_FRAMES = (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_NED)
+_GLOBAL_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                  M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL,
+                  M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+
+
+class Autopilot:
+    def __init__(self, vehicle: Vehicle, instance: int = 0, state_dir: Path | None = None,
+                 speed_factor: float = 1.0, mavlink_rate_hz: float = 125.0):
+        self.vehicle = vehicle
+        self.clock = vehicle.clock
+        self.params = vehicle.params
+        self.instance = instance
+        self.sysid, self.compid = instance + 1, 1
+        self.mav_type = vehicle.airframe.mav_type
+        self.speed_factor = speed_factor
+        self.commander = Commander(vehicle, timeout_scale=speed_factor)
+        self.state_dir = Path(state_dir) if state_dir is not None else None
+        store = self.state_dir / f"instance-{instance}" / "parameters.json" if self.state_dir else None
+        self.param_server = ParamServer(self.params, store, self.commander.say)
+        self.params.set("MAV_SYS_ID", self.sysid)
+        self.missions = MissionServer(self.sysid, self.compid, self._apply_fence)
+        self.links: list[MavlinkLink] = []
+        self.rejected = Counter()
+        self._reported_rejects = 0
+        self._last_reject_report = -math.inf
+        self._cmd_div = vehicle.rates.position_control
+        self._mav_div = self.clock.divider(mavlink_rate_hz, "mavlink rate")
+        self.peer_heartbeat_s: dict[str, float] = {}
+
+    @property
+    def last_gps(self):
+        return self.vehicle.last_gps
+
+    # --- links --------------------------------------------------------------------------
+    def add_link(self, transport, kind: LinkKind, name: str = "") -> MavlinkLink:
+        link = MavlinkLink(transport, kind, self.sysid, self.compid, self.clock,
+                           name or kind.value)
+        link.intervals_us = streams.default_intervals_us(kind)
+        link.next_due_us = {mid: 0 for mid in link.intervals_us}
+        self.links.append(link)
+        return link
+
+    def start_tlogs(self, folder: Path) -> list[Path]:
+        paths = []
+        for link in self.links:
+            path = Path(folder) / f"vehicle{self.instance}-{link.name}.tlog"
+            link.start_tlog(path)
+            paths.append(path)
+        return paths
+
+    def close(self) -> None:
+        self.param_server.save()
+        for link in self.links:
+            link.close()
+
+    # --- the tick -----------------------------------------------------------------------
+    def step(self) -> None:
+        tick = self.clock.tick
+        if tick % self._cmd_div == 0:
+            for link in self.links:
+                for msg in link.receive():
+                    self._dispatch(link, msg)
+            self.commander.update()
+            self._offboard_attitude()
+            self.missions.tick(self.clock.time_s, self.speed_factor)
+        self.vehicle.step()
+        if tick % self._mav_div == 0:
+            self._send_streams()
+
+    def _send_streams(self) -> None:
+        now = self.clock.time_us
+        built: dict[int, object] = {}
+        for link in self.links:
+            due = link.next_due_us
+            for mid, interval in link.intervals_us.items():
+                if now < due[mid]:
+                    continue
+                due[mid] = due[mid] + interval if now - due[mid] < interval else now + interval
+                if mid not in built:
+                    built[mid] = streams.BUILDERS[mid](self)
+                if built[mid] is not None:
+                    link.send(built[mid])
+        self._report_rejects()
+        c = self.commander
+        while c.statustexts:
+            severity, text = c.statustexts.popleft()
+            msg = M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
+            for link in self.links:
+                link.send(msg)
+
+    def _report_rejects(self) -> None:
+        total = sum(self.rejected.values()) + sum(l.rx_bad for l in self.links)
+        now = self.clock.time_s
+        if total > self._reported_rejects and now - self._last_reject_report >= 5.0:
+            bad = sum(l.rx_bad for l in self.links)
+            self.commander.say(WARNING, f"MAVLink rejected {total} (bad {bad}, "
+                               f"target {self.rejected['target']})")
+            self._reported_rejects = total
+            self._last_reject_report = now
+
+    # --- incoming -----------------------------------------------------------------------
+    def _targeted_here(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        if ts not in (0, self.sysid) or tc not in (0, self.compid):
+            self.rejected["target"] += 1
+            return False
+        return True
+
+    def _dispatch(self, link: MavlinkLink, msg) -> None:
+        t = msg.get_type()
+        try:
+            handler = _HANDLERS.get(t)
+            if handler is None:
+                return
+            if t not in ("HEARTBEAT", "PING", "TIMESYNC") and not self._targeted_here(msg):
+                return
+            handler(self, link, msg)
+        except Exception as exc:                      # bad input must never stop the vehicle
+            self.rejected["error"] += 1
+            self.commander.say(WARNING, f"{t} rejected: {type(exc).__name__}")
+
+    def _on_heartbeat(self, link, msg) -> None:
+        self.peer_heartbeat_s[link.name] = self.clock.time_s
+
+    def _on_ping(self, link, msg) -> None:
+        if msg.target_system == 0:
+            link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                             msg.get_srcComponent()))
+
+    def _on_timesync(self, link, msg) -> None:
+        if msg.tc1 == 0:
+            link.send(M.MAVLink_timesync_message(self.clock.time_us * 1000, msg.ts1))
+
+    def _on_params(self, link, msg) -> None:
+        self.param_server.handle(link, msg)
+
+    def _on_mission(self, link, msg) -> None:
+        self.missions.handle(link, msg, self.clock.time_s)
+
+    def _apply_fence(self, items) -> str | None:
+        c = self.commander
+        origin = self.vehicle.ekf.origin
+        if origin is None:
+            c.say(WARNING, "Geofence upload refused: no position yet")
+            return "no origin"
+        try:
+            shapes = shapes_from_items(items, origin)
+            home = c.home.ned[:2] if c.home else tuple(self.vehicle.ekf.p[:2])
+            c.geofence.validate(shapes, home)
+        except FenceError as exc:
+            c.say(mavlink.MAV_SEVERITY_CRITICAL, str(exc))
+            return str(exc)
+        c.geofence.shapes = shapes
+        c.geofence.breached = False
+        c.say(INFO, f"Geofence: {len(shapes)} shape(s) accepted")
+        return None
+
+    # --- commands -----------------------------------------------------------------------
+    def _on_command(self, link, msg) -> None:
+        cmd = msg.command
+        if msg.get_type() == "COMMAND_INT":
+            def coord(v):
+                return NAN if v == INT32_MAX else (v * 1e-7 if msg.frame in _GLOBAL_FRAMES else v)
+            args = (msg.param1, msg.param2, msg.param3, msg.param4, coord(msg.x), coord(msg.y), msg.z)
+        else:
+            args = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                    msg.param7)
+        handler = _COMMANDS.get(cmd)
+        if handler is None:
+            result = UNSUPPORTED
+        else:
+            try:
+                result = handler(self, link, *args)
+            except (ValueError, OverflowError, TypeError):
+                result = DENIED
+        link.send(M.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
+                                                msg.get_srcComponent()))
+
+    def _cmd_arm(self, link, p1, p2, *_):
+        force = int(p2) == FORCE_MAGIC if math.isfinite(p2) else False
+        if p1 == 1:
+            return self.commander.arm(force)
+        if p1 == 0:
+            return self.commander.disarm(force)
+        return DENIED
+
+    def _cmd_takeoff(self, link, p1, p2, p3, p4, lat, lon, alt):
+        return self.commander.takeoff(alt, lat, lon, math.radians(p4) if math.isfinite(p4) else NAN)
+
+    def _cmd_land(self, link, *_):
+        return self.commander.land()
+
+    def _cmd_rtl(self, link, *_):
+        return self.commander.set_mode(Px4Mode.AUTO_RTL)
+
+    def _cmd_set_mode(self, link, base, main, sub, *_):
+        if not int(base) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return UNSUPPORTED
+        mode = Px4Mode.from_main_sub(int(main), int(sub) if math.isfinite(sub) else 0)
+        if mode is None:
+            return UNSUPPORTED
+        return self.commander.set_mode(mode)
+
+    def _cmd_reposition(self, link, speed, flags, p3, yaw, lat, lon, alt):
+        return self.commander.reposition(lat, lon, alt, math.radians(yaw) if math.isfinite(yaw)
+                                         else NAN, speed if math.isfinite(speed) else -1)
+
+    def _cmd_change_speed(self, link, kind, speed, *_):
+        return self.commander.change_speed(speed if math.isfinite(speed) else -1)
+
+    def _cmd_set_home(self, link, use_current, p2, p3, p4, lat, lon, alt):
+        c = self.commander
+        if use_current == 1:
+            gp = c.global_position()
+            return TEMPORARILY_REJECTED if gp is None else c.set_home(*gp)
+        if not all(math.isfinite(x) for x in (lat, lon, alt)):
+            return DENIED
+        return c.set_home(lat, lon, alt)
+
+    def _cmd_terminate(self, link, p1, *_):
+        return self.commander.terminate() if p1 > 0.5 else ACCEPTED
+
+    def _cmd_reboot(self, link, p1, *_):
+        if p1 not in (1, 2):
+            return ACCEPTED                            # other components: nothing to do
+        if self.commander.armed:
+            return DENIED
+        self.param_server.save()
+        if p1 == 2:
+            return UNSUPPORTED                         # a simulator does not power off
+        self.commander = Commander(self.vehicle, timeout_scale=self.speed_factor)
+        self.commander.say(INFO, "Reboot: autopilot restarted")
+        return ACCEPTED
+
+    def _cmd_message_interval(self, link, msg_id, interval_us, *_):
+        mid = int(msg_id)
+        if mid not in streams.BUILDERS:
+            return DENIED
+        if interval_us < 0:
+            link.intervals_us.pop(mid, None)
+        elif interval_us == 0:
+            default = streams.default_intervals_us(link.kind).get(mid)
+            if default is None:
+                link.intervals_us.pop(mid, None)
+            else:
+                link.intervals_us[mid] = default
+        else:
+            link.intervals_us[mid] = max(int(interval_us), 1000)
+        link.next_due_us[mid] = self.clock.time_us
+        return ACCEPTED
+
+    def _cmd_get_message_interval(self, link, msg_id, *_):
+        mid = int(msg_id)
+        link.send(M.MAVLink_message_interval_message(mid, link.intervals_us.get(mid, -1)))
+        return ACCEPTED
+
+    def _cmd_request_message(self, link, msg_id, *_):
+        builder = streams.BUILDERS.get(int(msg_id))
+        if builder is None:
+            return UNSUPPORTED
+        msg = builder(self)
+        if msg is None:
+            return FAILED
+        link.send(msg)
+        return ACCEPTED
+
+    def _cmd_autopilot_capabilities(self, link, *_):
+        link.send(streams.autopilot_version(self))
+        return ACCEPTED
+
+    def _cmd_home(self, link, *_):
+        return self._cmd_request_message(link, M.MAVLINK_MSG_ID_HOME_POSITION)
+
+    # --- offboard setpoints -------------------------------------------------------------
+    def _on_set_position_target_local(self, link, msg) -> None:
+        c = self.commander
+        if msg.coordinate_frame not in _SETPOINT_FRAMES:
+            c.invalid_setpoints += 1
+            c.say(WARNING, f"Offboard: frame {msg.coordinate_frame} unsupported")
+            return
+        sp = _setpoint_from_mask(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+                                 (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate)
+        if sp is None:
+            c.offboard_setpoint(Setpoint(position=(math.inf,) * 3))    # counted as invalid
+            return
+        if msg.coordinate_frame == M.MAV_FRAME_BODY_NED:
+            sp = self._body_to_local(sp)
+        self._offboard_att = None
+        c.offboard_setpoint(sp)
+
+    def _body_to_local(self, sp: Setpoint) -> Setpoint:
+        yaw = self.vehicle.ekf.euler[2]
+        cy, sy = math.cos(yaw), math.sin(yaw)
+
+        def rot(v):
+            return (v[0] * cy - v[1] * sy, v[0] * sy + v[1] * cy, v[2])
+        p = self.vehicle.ekf.p
+        pos = sp.position
+        if not math.isnan(pos[0]):
+            d = rot((pos[0], pos[1], 0.0))
+            pos = (p[0] + d[0], p[1] + d[1], p[2] + pos[2] if not math.isnan(pos[2]) else NAN)
+        vel = rot(sp.velocity) if not math.isnan(sp.velocity[0]) else sp.velocity
+        acc = rot(sp.acceleration) if not math.isnan(sp.acceleration[0]) else sp.acceleration
+        return Setpoint(position=pos, velocity=vel, acceleration=acc, yaw=sp.yaw,
+                        yaw_rate=sp.yaw_rate)
+
+    def _on_set_position_target_global(self, link, msg) -> None:
+        c = self.commander
+        if msg.coordinate_frame not in _GLOBAL_FRAMES or self.vehicle.ekf.origin is None or \
+                c.home is None:
+            c.invalid_setpoints += 1
+            return
+        m = msg.type_mask
+        pos = (NAN, NAN, NAN)
+        if not m & 0b111:
+            alt = msg.alt
+            if msg.coordinate_frame != M.MAV_FRAME_GLOBAL_INT:
+                alt = c.home.alt_m + alt
+            pos = c.local_from_global(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+        sp = _setpoint_from_mask(m | 0b111, (0.0, 0.0, 0.0), (msg.vx, msg.vy, msg.vz),
+                                 (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate)
+        if sp is None or not all(math.isfinite(x) or math.isnan(x) for x in pos):
+            c.offboard_setpoint(Setpoint(position=(math.inf,) * 3))
+            return
+        self._offboard_att = None
+        c.offboard_setpoint(Setpoint(position=pos, velocity=sp.velocity,
+                                     acceleration=sp.acceleration, yaw=sp.yaw,
+                                     yaw_rate=sp.yaw_rate))
+
+    _offboard_att: AttitudeTarget | None = None
+
+    def _on_set_attitude_target(self, link, msg) -> None:
+        c = self.commander
+        m = msg.type_mask
+        q = None if m & 0b10000000 else tuple(msg.q)
+        rates = (0.0, 0.0, 0.0) if m & 0b111 else (msg.body_roll_rate, msg.body_pitch_rate,
+                                                    msg.body_yaw_rate)
+        thrust = self.params["MPC_THR_HOVER"] if m & 0b1000000 else msg.thrust
+        values = (*(q or ()), *rates, thrust)
+        if not all(math.isfinite(x) for x in values) or not 0.0 <= thrust <= 1.0 or \
+                (q is not None and abs(sum(x * x for x in q) - 1.0) > 0.05):
+            c.offboard_setpoint(Setpoint(position=(math.inf,) * 3))
+            return
+        self._offboard_att = AttitudeTarget(q, rates, thrust)
+        c.offboard_setpoint(Setpoint(position=tuple(self.vehicle.ekf.p)))   # proof of life
+
+    def _offboard_attitude(self) -> None:
+        in_offboard = self.commander.mode == Px4Mode.OFFBOARD and self.commander.armed
+        self.vehicle.attitude_target = self._offboard_att if in_offboard else None
+
+
+def _setpoint_from_mask(mask, pos, vel, acc, yaw, yaw_rate) -> Setpoint | None:
+    """PX4's reading of POSITION_TARGET_TYPEMASK; None if a used field is not finite."""
+    def pick(values, first_bit):
+        out = []
+        for k, x in enumerate(values):
+            if mask & (1 << (first_bit + k)):
+                out.append(NAN)
+            elif not math.isfinite(x):
+                return None
+            else:
+                out.append(float(x))
+        return tuple(out)
+    p, v, a = pick(pos, 0), pick(vel, 3), pick(acc, 6)
+    if p is None or v is None or a is None:
+        return None
+    y = NAN if mask & 1024 else yaw
+    yr = NAN if mask & 2048 else yaw_rate
+    if not (math.isnan(y) or math.isfinite(y)) or not (math.isnan(yr) or math.isfinite(yr)):
+        return None
+    if (mask & 1024 == 0 and not math.isfinite(y)) or (mask & 2048 == 0 and not math.isfinite(yr)):
+        return None
+    if all(math.isnan(x) for x in (*p, *v, *a)):
+        return None
+    if mask & 512:                                     # force setpoints: not supported by PX4 MC
+        return None
+    return Setpoint(position=p, velocity=v, acceleration=a, yaw=y, yaw_rate=yr)
+
+
+_HANDLERS = {
+    "HEARTBEAT": Autopilot._on_heartbeat,
+    "PING": Autopilot._on_ping,
+    "TIMESYNC": Autopilot._on_timesync,
+    "COMMAND_LONG": Autopilot._on_command,
+    "COMMAND_INT": Autopilot._on_command,
+    "SET_POSITION_TARGET_LOCAL_NED": Autopilot._on_set_position_target_local,
+    "SET_POSITION_TARGET_GLOBAL_INT": Autopilot._on_set_position_target_global,
+    "SET_ATTITUDE_TARGET": Autopilot._on_set_attitude_target,
+    "PARAM_REQUEST_LIST": Autopilot._on_params,
+    "PARAM_REQUEST_READ": Autopilot._on_params,
+    "PARAM_SET": Autopilot._on_params,
+    **{t: Autopilot._on_mission for t in (
+        "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+        "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL")},
+}
+
+_COMMANDS = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: Autopilot._cmd_arm,
+    M.MAV_CMD_NAV_TAKEOFF: Autopilot._cmd_takeoff,
+    M.MAV_CMD_NAV_LAND: Autopilot._cmd_land,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: Autopilot._cmd_rtl,
+    M.MAV_CMD_DO_SET_MODE: Autopilot._cmd_set_mode,
+    M.MAV_CMD_DO_REPOSITION: Autopilot._cmd_reposition,
+    M.MAV_CMD_DO_CHANGE_SPEED: Autopilot._cmd_change_speed,
+    M.MAV_CMD_DO_SET_HOME: Autopilot._cmd_set_home,
+    M.MAV_CMD_DO_FLIGHTTERMINATION: Autopilot._cmd_terminate,
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: Autopilot._cmd_reboot,
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: Autopilot._cmd_message_interval,
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: Autopilot._cmd_get_message_interval,
+    M.MAV_CMD_REQUEST_MESSAGE: Autopilot._cmd_request_message,
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Autopilot._cmd_autopilot_capabilities,
+    M.MAV_CMD_GET_HOME_POSITION: Autopilot._cmd_home,
+}

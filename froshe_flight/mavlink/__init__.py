@@ -1,0 +1,1 @@
+"""MAVLink side of the emulated autopilot: transports, links, streams, protocols."""

@@ -1,0 +1,78 @@
+"""One MAVLink 2 link of the autopilot: encode/decode with pymavlink, counters, tlog."""
+from __future__ import annotations
+
+import enum
+import struct
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+#: tlog timestamps: a fixed epoch plus simulated time (the wall clock never enters)
+EPOCH_BASE_US = 1_767_225_600_000_000        # 2026-01-01T00:00:00Z
+
+
+class LinkKind(enum.Enum):
+    NORMAL = "normal"        # GCS link (QGC, MAVProxy)
+    ONBOARD = "onboard"      # API / offboard link (MAVSDK, mission computer)
+
+
+class MavlinkLink:
+    def __init__(self, transport, kind: LinkKind, sysid: int, compid: int, clock,
+                 name: str = ""):
+        self.transport = transport
+        self.kind = kind
+        self.clock = clock
+        self.name = name or kind.value
+        self.mav = mavlink.MAVLink(self, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.rx_packets = 0
+        self.rx_bad = 0
+        self.tx_packets = 0
+        self._tlog = None
+        self.intervals_us: dict[int, int] = {}
+        self.next_due_us: dict[int, int] = {}
+
+    # pymavlink calls write() with each packed message
+    def write(self, buf: bytes) -> None:
+        self.transport.send(buf)
+        self.tx_packets += 1
+        if self._tlog is not None:
+            self._record(buf)
+
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def receive(self) -> list:
+        """Decode everything that arrived; malformed bytes are counted, never raised."""
+        msgs = []
+        for data in self.transport.receive():
+            if self._tlog is not None:
+                self._record(data)
+            try:
+                decoded = self.mav.parse_buffer(data) or []
+            except Exception:                          # pymavlink raises on some garbage
+                self.rx_bad += 1
+                self.mav.buf = bytearray()
+                self.mav.buf_index = 0
+                continue
+            for m in decoded:
+                if m.get_type() == "BAD_DATA":
+                    self.rx_bad += 1
+                else:
+                    self.rx_packets += 1
+                    msgs.append(m)
+        return msgs
+
+    # --- tlog ---------------------------------------------------------------------------
+    def start_tlog(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._tlog = open(path, "wb")
+
+    def _record(self, buf: bytes) -> None:
+        self._tlog.write(struct.pack(">Q", EPOCH_BASE_US + self.clock.time_us) + bytes(buf))
+
+    def close(self) -> None:
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+        self.transport.close()

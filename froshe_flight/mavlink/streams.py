@@ -1,0 +1,242 @@
+"""Telemetry messages of the emulated PX4 and their default rates per link kind.
+
+Every figure comes from the EKF estimate and the commander, never from truth; every stamp
+from the simulation clock. Rates: PX4 `Mavlink::configure_streams_to_default` (NORMAL with
+the SITL GCS overrides of px4-rc.mavlink, ONBOARD), in Hz.
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from froshe_flight.mavlink.link import EPOCH_BASE_US, LinkKind
+from froshe_flight.modes import base_mode
+
+M = mavlink
+UINT16_MAX = 65535
+S = M
+
+SENSORS_PRESENT = (S.MAV_SYS_STATUS_SENSOR_3D_GYRO | S.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | S.MAV_SYS_STATUS_SENSOR_3D_MAG | S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                   | S.MAV_SYS_STATUS_SENSOR_GPS | S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                   | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                   | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION | S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                   | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                   | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_SENSOR_BATTERY)
+
+
+def _boot_ms(ap) -> int:
+    return (ap.clock.time_us // 1000) & 0xFFFFFFFF
+
+
+def heartbeat(ap):
+    c = ap.commander
+    status = (M.MAV_STATE_CRITICAL if c.failsafe else
+              M.MAV_STATE_ACTIVE if c.armed else M.MAV_STATE_STANDBY)
+    return M.MAVLink_heartbeat_message(ap.mav_type, M.MAV_AUTOPILOT_PX4,
+                                       base_mode(c.mode, c.armed), c.mode.custom_mode, status, 3)
+
+
+def sys_status(ap):
+    c, st = ap.commander, ap.vehicle.ekf.status
+    health = SENSORS_PRESENT
+    if not st.gps_checks_ok:
+        health &= ~S.MAV_SYS_STATUS_SENSOR_GPS
+    if not st.attitude_ok:
+        health &= ~S.MAV_SYS_STATUS_AHRS
+    if c.armable:
+        health |= S.MAV_SYS_STATUS_PREARM_CHECK
+    bat = c.battery
+    errors = sum(l.rx_bad for l in ap.links) & 0xFFFF
+    return M.MAVLink_sys_status_message(
+        SENSORS_PRESENT | S.MAV_SYS_STATUS_PREARM_CHECK, SENSORS_PRESENT, health, 250,
+        int(bat.voltage_v * 1000), int(bat.current_a * 100), int(round(bat.remaining * 100)),
+        0, errors, 0, 0, 0, 0)
+
+
+def extended_sys_state(ap):
+    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED,
+                                                int(ap.commander.landed_state))
+
+
+def _rates(ap):
+    g, bg = ap.vehicle.gyro, ap.vehicle.ekf.bg
+    return g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]
+
+
+def attitude(ap):
+    r, p, y = ap.vehicle.ekf.euler
+    return M.MAVLink_attitude_message(_boot_ms(ap), r, p, y, *_rates(ap))
+
+
+def attitude_quaternion(ap):
+    q = ap.vehicle.ekf.q
+    return M.MAVLink_attitude_quaternion_message(_boot_ms(ap), q[0], q[1], q[2], q[3],
+                                                 *_rates(ap), [0.0, 0.0, 0.0, 0.0])
+
+
+def local_position_ned(ap):
+    p, v = ap.vehicle.ekf.p, ap.vehicle.ekf.v
+    return M.MAVLink_local_position_ned_message(_boot_ms(ap), p[0], p[1], p[2], v[0], v[1], v[2])
+
+
+def global_position_int(ap):
+    gp = ap.commander.global_position()
+    if gp is None:
+        return None
+    v = ap.vehicle.ekf.v
+    hdg = math.degrees(ap.vehicle.ekf.euler[2]) % 360.0
+    return M.MAVLink_global_position_int_message(
+        _boot_ms(ap), int(round(gp[0] * 1e7)), int(round(gp[1] * 1e7)), int(round(gp[2] * 1000)),
+        int(round(ap.commander.height_above_home() * 1000)),
+        int(round(v[0] * 100)), int(round(v[1] * 100)), int(round(v[2] * 100)),
+        int(round(hdg * 100)) % 36000)
+
+
+def gps_raw_int(ap):
+    fix = ap.last_gps
+    now = EPOCH_BASE_US + ap.clock.time_us
+    if fix is None or not ap.vehicle.gps.enabled:
+        return M.MAVLink_gps_raw_int_message(now, M.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, UINT16_MAX,
+                                             UINT16_MAX, UINT16_MAX, UINT16_MAX, 0)
+    vn, ve, _ = fix.vel_ned_m_s
+    cog = math.degrees(math.atan2(ve, vn)) % 360.0
+    return M.MAVLink_gps_raw_int_message(
+        now, fix.fix_type, int(round(fix.lat_deg * 1e7)), int(round(fix.lon_deg * 1e7)),
+        int(round(fix.alt_m * 1000)), int(fix.eph_m * 100), int(fix.epv_m * 100),
+        int(math.hypot(vn, ve) * 100), int(cog * 100) % 36000, fix.satellites,
+        int(round(fix.alt_m * 1000)), int(fix.eph_m * 1000), int(fix.epv_m * 1000),
+        int(fix.sacc_m_s * 1000), 0, 0)
+
+
+def altitude(ap):
+    gp = ap.commander.global_position()
+    amsl = gp[2] if gp else math.nan
+    local = -ap.vehicle.ekf.p[2]
+    return M.MAVLink_altitude_message(EPOCH_BASE_US + ap.clock.time_us, amsl, amsl, local,
+                                      ap.commander.height_above_home(), math.nan, math.nan)
+
+
+def home_position(ap):
+    h = ap.commander.home
+    if h is None:
+        return None
+    q = [math.cos(h.yaw / 2), 0.0, 0.0, math.sin(h.yaw / 2)]
+    return M.MAVLink_home_position_message(
+        int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), int(round(h.alt_m * 1000)),
+        h.ned[0], h.ned[1], h.ned[2], q, 0.0, 0.0, 0.0, EPOCH_BASE_US + ap.clock.time_us)
+
+
+def gps_global_origin(ap):
+    o = ap.vehicle.ekf.origin
+    if o is None:
+        return None
+    return M.MAVLink_gps_global_origin_message(int(round(o.lat_deg * 1e7)),
+                                               int(round(o.lon_deg * 1e7)),
+                                               int(round(o.alt_m * 1000)),
+                                               EPOCH_BASE_US + ap.clock.time_us)
+
+
+def battery_status(ap):
+    bat, p = ap.commander.battery, ap.params
+    n = int(p["BAT1_N_CELLS"])
+    cells = [int(bat.cell_voltage_v * 1000)] * min(n, 10) + [UINT16_MAX] * (10 - min(n, 10))
+    rem = bat.remaining
+    charge = (M.MAV_BATTERY_CHARGE_STATE_EMERGENCY if rem < p["BAT_EMERGEN_THR"] else
+              M.MAV_BATTERY_CHARGE_STATE_CRITICAL if rem < p["BAT_CRIT_THR"] else
+              M.MAV_BATTERY_CHARGE_STATE_LOW if rem < p["BAT_LOW_THR"] else
+              M.MAV_BATTERY_CHARGE_STATE_OK)
+    t_left = int(rem * p["BAT1_CAPACITY"] * 3.6 / max(bat.current_a, 0.1))
+    return M.MAVLink_battery_status_message(
+        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, cells,
+        int(bat.current_a * 100), int(bat.consumed_mah), -1, int(round(rem * 100)), t_left,
+        charge, [0, 0, 0, 0], 0, 0)
+
+
+def vfr_hud(ap):
+    v = ap.vehicle.ekf.v
+    gs = math.hypot(v[0], v[1])
+    gp = ap.commander.global_position()
+    hdg = int(math.degrees(ap.vehicle.ekf.euler[2]) % 360.0)
+    throttle = int(round(ap.vehicle.thrust_sp * 100)) if ap.commander.armed else 0
+    return M.MAVLink_vfr_hud_message(gs, gs, hdg, throttle, gp[2] if gp else 0.0, -v[2])
+
+
+def estimator_status(ap):
+    st = ap.vehicle.ekf.status
+    f = 0
+    if st.attitude_ok:
+        f |= M.ESTIMATOR_ATTITUDE
+    if st.gps_fusing or ap.vehicle.ekf.origin is None:
+        f |= (M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_VELOCITY_VERT | M.ESTIMATOR_POS_HORIZ_REL
+              | M.ESTIMATOR_POS_VERT_ABS)
+    if st.gps_fusing:
+        f |= M.ESTIMATOR_POS_HORIZ_ABS | M.ESTIMATOR_PRED_POS_HORIZ_REL | M.ESTIMATOR_PRED_POS_HORIZ_ABS
+    if not st.gps_checks_ok:
+        f |= M.ESTIMATOR_GPS_GLITCH
+    fin = lambda x: x if math.isfinite(x) else 99.0  # noqa: E731
+    return M.MAVLink_estimator_status_message(
+        EPOCH_BASE_US + ap.clock.time_us, f, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        fin(st.pos_horiz_std_m), fin(st.pos_vert_std_m))
+
+
+def position_target_local_ned(ap):
+    sp = ap.vehicle.setpoint
+    mask, vals = 0, []
+    for base, comps in ((0, sp.position), (3, sp.velocity), (6, sp.acceleration)):
+        for k, x in enumerate(comps):
+            if math.isnan(x):
+                mask |= 1 << (base + k)
+            vals.append(0.0 if math.isnan(x) else x)
+    if math.isnan(sp.yaw_rate):
+        mask |= 1 << 11
+    return M.MAVLink_position_target_local_ned_message(
+        _boot_ms(ap), M.MAV_FRAME_LOCAL_NED, mask, *vals, ap.vehicle.position_control.yaw_sp,
+        0.0 if math.isnan(sp.yaw_rate) else sp.yaw_rate)
+
+
+def autopilot_version(ap):
+    caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+            | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
+    version = (1 << 24) | (15 << 16) | (0 << 8) | 255          # reports as PX4 v1.15.0 release
+    uid = 0x46524F5348450000 + ap.instance                     # "FROSHE" + instance
+    return M.MAVLink_autopilot_version_message(
+        caps, version, version, 0, 0, list(b"froshe\0\0"), [0] * 8, [0] * 8, 0x26AC, 0x0011, uid,
+        list(uid.to_bytes(8, "little")) + [0] * 10)
+
+
+# name -> (message id, builder, NORMAL Hz, ONBOARD Hz)
+STREAMS = {
+    "HEARTBEAT": (M.MAVLINK_MSG_ID_HEARTBEAT, heartbeat, 1.0, 1.0),
+    "SYS_STATUS": (M.MAVLINK_MSG_ID_SYS_STATUS, sys_status, 1.0, 5.0),
+    "EXTENDED_SYS_STATE": (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, extended_sys_state, 1.0, 5.0),
+    "ATTITUDE": (M.MAVLINK_MSG_ID_ATTITUDE, attitude, 50.0, 100.0),
+    "ATTITUDE_QUATERNION": (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, attitude_quaternion, 50.0, 50.0),
+    "LOCAL_POSITION_NED": (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, local_position_ned, 50.0, 30.0),
+    "GLOBAL_POSITION_INT": (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, global_position_int, 50.0, 50.0),
+    "GPS_RAW_INT": (M.MAVLINK_MSG_ID_GPS_RAW_INT, gps_raw_int, 5.0, 10.0),
+    "ALTITUDE": (M.MAVLINK_MSG_ID_ALTITUDE, altitude, 1.0, 10.0),
+    "HOME_POSITION": (M.MAVLINK_MSG_ID_HOME_POSITION, home_position, 0.5, 0.5),
+    "GPS_GLOBAL_ORIGIN": (M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, gps_global_origin, 1.0, 1.0),
+    "BATTERY_STATUS": (M.MAVLINK_MSG_ID_BATTERY_STATUS, battery_status, 0.5, 0.5),
+    "VFR_HUD": (M.MAVLINK_MSG_ID_VFR_HUD, vfr_hud, 4.0, 10.0),
+    "ESTIMATOR_STATUS": (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, estimator_status, 0.5, 1.0),
+    "POSITION_TARGET_LOCAL_NED": (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+                                  position_target_local_ned, 50.0, 10.0),
+}
+#: messages that can be requested once (REQUEST_MESSAGE) but are not streamed by default
+ON_REQUEST = {
+    M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+}
+BUILDERS = {msg_id: builder for msg_id, builder, _, _ in STREAMS.values()} | ON_REQUEST
+
+
+def default_intervals_us(kind: LinkKind) -> dict[int, int]:
+    col = 2 if kind == LinkKind.NORMAL else 3
+    return {v[0]: int(1e6 / v[col]) for v in STREAMS.values() if v[col] > 0}

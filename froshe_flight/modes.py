@@ -1,0 +1,81 @@
+"""PX4 flight modes and their HEARTBEAT encoding (custom_mode = main << 16 | sub << 24)."""
+from __future__ import annotations
+
+import enum
+
+from pymavlink.dialects.v20 import common as mavlink
+
+
+class Px4Mode(enum.Enum):
+    """(main, sub) per px4_custom_mode.h; only the modes a multirotor offers here."""
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    AUTO_READY = (4, 1)
+    AUTO_TAKEOFF = (4, 2)
+    AUTO_LOITER = (4, 3)
+    AUTO_MISSION = (4, 4)
+    AUTO_RTL = (4, 5)
+    AUTO_LAND = (4, 6)
+    ACRO = (5, 0)
+    OFFBOARD = (6, 0)
+    STABILIZED = (7, 0)
+
+    @property
+    def main(self) -> int:
+        return self.value[0]
+
+    @property
+    def sub(self) -> int:
+        return self.value[1]
+
+    @property
+    def custom_mode(self) -> int:
+        return (self.main << 16) | (self.sub << 24)
+
+    @property
+    def is_auto(self) -> bool:
+        return self.main == 4
+
+    @property
+    def label(self) -> str:
+        return self.name.replace("_", ".", 1) if self.is_auto else self.name
+
+    @classmethod
+    def from_main_sub(cls, main: int, sub: int) -> "Px4Mode | None":
+        if main == 4 and sub == 0:
+            sub = 3                         # PX4: AUTO with no sub mode means Loiter
+        for mode in cls:
+            if mode.value == (main, 0 if main != 4 else sub):
+                return mode
+        return None
+
+
+#: Modes that need a manual control input, which SITL without RC cannot give.
+MANUAL_INPUT_MODES = {Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.ACRO, Px4Mode.STABILIZED}
+#: Modes this autopilot flies (others are refused with MAV_RESULT_UNSUPPORTED).
+FLOWN_MODES = {Px4Mode.POSCTL, Px4Mode.AUTO_TAKEOFF, Px4Mode.AUTO_LOITER, Px4Mode.AUTO_RTL,
+               Px4Mode.AUTO_LAND, Px4Mode.OFFBOARD}
+
+
+class LandedState(enum.IntEnum):
+    UNDEFINED = mavlink.MAV_LANDED_STATE_UNDEFINED
+    ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+    TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+    LANDING = mavlink.MAV_LANDED_STATE_LANDING
+
+
+def base_mode(mode: Px4Mode, armed: bool) -> int:
+    """HEARTBEAT base_mode as PX4 fills it (HEARTBEAT.hpp)."""
+    flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if armed:
+        flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    if mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED, Px4Mode.ALTCTL,
+                Px4Mode.POSCTL):
+        flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    if mode != Px4Mode.MANUAL and mode != Px4Mode.ACRO:
+        flags |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if mode.is_auto or mode == Px4Mode.OFFBOARD:
+        flags |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    return flags
