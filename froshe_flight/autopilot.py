@@ -231,6 +231,12 @@ class Autopilot:
         return self.commander.set_mode(mode)
 
     def _cmd_reposition(self, link, speed, flags, p3, yaw, lat, lon, alt):
+        if (math.isfinite(lat) and abs(lat) > 90) or (math.isfinite(lon) and abs(lon) > 180) \
+                or math.isinf(alt) or not math.isfinite(flags):
+            return DENIED
+        change_mode = int(flags) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+        if not change_mode and self.commander.mode != Px4Mode.AUTO_LOITER:
+            return TEMPORARILY_REJECTED               # PX4 repositions only in Hold otherwise
         return self.commander.reposition(lat, lon, alt, math.radians(yaw) if math.isfinite(yaw)
                                          else NAN, speed if math.isfinite(speed) else -1)
 

@@ -51,10 +51,11 @@ class MavlinkLink:
             try:
                 decoded = self.mav.parse_buffer(data) or []
             except Exception:                          # pymavlink raises on some garbage
+                decoded = []
                 self.rx_bad += 1
-                self.mav.buf = bytearray()
-                self.mav.buf_index = 0
-                continue
+            if len(self.mav.buf) > self.mav.buf_index:
+                self.rx_bad += 1                       # a datagram ends inside a message
+            self._reset_parser()
             for m in decoded:
                 if m.get_type() == "BAD_DATA":
                     self.rx_bad += 1
@@ -62,6 +63,14 @@ class MavlinkLink:
                     self.rx_packets += 1
                     msgs.append(m)
         return msgs
+
+    def _reset_parser(self) -> None:
+        """Datagram transports carry whole messages: never let garbage span datagrams."""
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
 
     # --- tlog ---------------------------------------------------------------------------
     def start_tlog(self, path: Path) -> None:

@@ -47,10 +47,16 @@ def sys_status(ap):
         health &= ~S.MAV_SYS_STATUS_AHRS
     if c.armable:
         health |= S.MAV_SYS_STATUS_PREARM_CHECK
+    fence = S.MAV_SYS_STATUS_GEOFENCE
+    fenced = bool(c.geofence.shapes) or ap.params["GF_MAX_HOR_DIST"] > 0 or \
+        ap.params["GF_MAX_VER_DIST"] > 0
+    if not c.geofence.breached:
+        health |= fence
     bat = c.battery
     errors = sum(l.rx_bad for l in ap.links) & 0xFFFF
+    present = SENSORS_PRESENT | S.MAV_SYS_STATUS_PREARM_CHECK | (fence if fenced else 0)
     return M.MAVLink_sys_status_message(
-        SENSORS_PRESENT | S.MAV_SYS_STATUS_PREARM_CHECK, SENSORS_PRESENT, health, 250,
+        present, SENSORS_PRESENT | (fence if fenced else 0), health, 250,
         int(bat.voltage_v * 1000), int(bat.current_a * 100), int(round(bat.remaining * 100)),
         0, errors, 0, 0, 0, 0)
 
