@@ -16,6 +16,7 @@ from froshe_flight.commander import (ACCEPTED, DENIED, FAILED, INFO, TEMPORARILY
                                      UNSUPPORTED, WARNING, Commander, FORCE_MAGIC)
 from froshe_flight.control import NAN, Setpoint
 from froshe_flight.geofence import FenceError, shapes_from_items
+from froshe_flight.mavlink.obstacle_distance import obstacle_distance_messages
 from froshe_flight.mavlink import streams
 from froshe_flight.mavlink.link import LinkKind, MavlinkLink
 from froshe_flight.mavlink.mission import MissionServer
@@ -54,6 +55,15 @@ class Autopilot:
         self._cmd_div = vehicle.rates.position_control
         self._mav_div = self.clock.divider(mavlink_rate_hz, "mavlink rate")
         self.peer_heartbeat_s: dict[str, float] = {}
+        self.lidar = None
+        self.last_scan = None
+
+    def attach_lidar(self, lidar, world_origin) -> None:
+        """Publish `lidar` scans (taken from the truth pose) as OBSTACLE_DISTANCE on all links,
+        as a companion LiDAR driver on a real X500 would."""
+        self.lidar = lidar
+        self._world_origin = world_origin
+        self._lidar_div = self.clock.divider(lidar.cfg.rate_hz, "lidar rate")
 
     @property
     def last_gps(self):
@@ -92,8 +102,19 @@ class Autopilot:
             self._offboard_attitude()
             self.missions.tick(self.clock.time_s, self.speed_factor)
         self.vehicle.step()
+        if self.lidar is not None and tick % self._lidar_div == 0:
+            self._publish_scan()
         if tick % self._mav_div == 0:
             self._send_streams()
+
+    def _publish_scan(self) -> None:
+        n, e, d = self._world_origin.to_ned(*self.vehicle.dyn.geodetic_rad())
+        yaw = self.vehicle.dyn.euler_rad()[2]
+        ranges = self.lidar.scan(n, e, -d, yaw)
+        self.last_scan = (self.clock.time_us, (n, e, -d, yaw), ranges)
+        for msg in obstacle_distance_messages(ranges, self.clock.time_us, self.lidar.cfg):
+            for link in self.links:
+                link.send(msg)
 
     def _send_streams(self) -> None:
         now = self.clock.time_us

@@ -58,9 +58,13 @@ def _sitl(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"froshe: error: --home must be LAT,LON,ALT, got {args.home!r}", file=sys.stderr)
         return 2
+    world = None
+    if args.world:
+        from froshe_flight.world import resolve
+        world = resolve(args.world, args.area, args.seed)
     return serve(args.vehicles, args.speed_factor, home, args.airframe.split(","), args.seed,
                  Path(args.state_dir), Path(args.tlog) if args.tlog else None, args.host,
-                 args.duration, out=print)
+                 args.duration, out=print, world=world)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--host", default="127.0.0.1", help="address the links bind and send to")
     sitl.add_argument("--duration", type=float, default=None,
                       help="stop after this many simulated seconds (default: run until Ctrl-C)")
+    sitl.add_argument("--world", default=None,
+                      help="grass, forest or a world JSON file (adds the 360-degree LiDAR)")
+    sitl.add_argument("--area", type=float, default=1600, help="generated world area, m^2")
     sitl.set_defaults(func=_sitl)
     return parser
 

@@ -8,6 +8,8 @@ places that read the wall clock.
 from __future__ import annotations
 
 import signal
+
+import numpy as np
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,10 +17,12 @@ from pathlib import Path
 from froshe_flight.autopilot import Autopilot
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin
+from froshe_flight.lidar import Lidar, LidarConfig
 from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import UdpTransport
 from froshe_flight.settings import load_settings
 from froshe_flight.vehicle import DEFAULT_HOME, Simulation, Vehicle
+from froshe_flight.world import World
 
 API_LOCAL, API_REMOTE, GCS_LOCAL, GCS_REMOTE = 14580, 14540, 18570, 14550
 SPAWN_SPACING_M = 3.0
@@ -32,6 +36,7 @@ def api_remote_port(instance: int) -> int:
 class Fleet:
     sim: Simulation
     autopilots: list[Autopilot] = field(default_factory=list)
+    world: World | None = None
 
     @property
     def clock(self) -> SimClock:
@@ -108,9 +113,29 @@ def run_realtime(fleet: Fleet, speed_factor: float, duration_s: float | None = N
         pacer.pace()
 
 
+def build_world_fleet(world: World, n: int, airframes=("x500",), seed: int = 0,
+                      speed_factor: float = 1.0, state_dir: Path | None = None,
+                      lidar_config: LidarConfig = LidarConfig()) -> Fleet:
+    """A fleet spawned at the world's start (yaw north), each vehicle carrying a LiDAR."""
+    origin = GeoOrigin(*world.home)
+    spawns = [(*origin.to_geodetic(x, y, 0.0)[:2], world.home[2]) for x, y in world.spawn_points(n)]
+    fleet = build_fleet(n, world.home, airframes, seed, speed_factor, state_dir, spawns=spawns)
+    for i, ap in enumerate(fleet.autopilots):
+        rng = np.random.default_rng(np.random.SeedSequence([seed, i, 7]))
+        ap.attach_lidar(Lidar(world, lidar_config, rng), origin)
+    fleet.world = world
+    return fleet
+
+
 def serve(n: int, speed_factor: float, home, airframes, seed: int, state_dir: Path,
-          tlog_dir: Path | None, host: str, duration_s: float | None, out=print) -> int:
-    fleet = build_fleet(n, home, airframes, seed, speed_factor, state_dir)
+          tlog_dir: Path | None, host: str, duration_s: float | None, out=print,
+          world: World | None = None) -> int:
+    if world is not None:
+        fleet = build_world_fleet(world, n, airframes, seed, speed_factor, state_dir)
+        out(f"world {world.name}: {world.area_m2():.0f} m^2, {len(world.trees)} trees, "
+            f"origin {world.home}")
+    else:
+        fleet = build_fleet(n, home, airframes, seed, speed_factor, state_dir)
     add_udp_links(fleet, host)
     if tlog_dir is not None:
         for ap in fleet.autopilots:

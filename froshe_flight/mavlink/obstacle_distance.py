@@ -1,0 +1,45 @@
+"""OBSTACLE_DISTANCE encoding and decoding of a 360-degree scan (MAV_FRAME_BODY_FRD).
+
+Several messages of 72 beams each, told apart by angle_offset; uint16 centimetres with
+max_distance + 1 meaning "no return", as PX4's companion-LiDAR drivers send them. Shared by
+the emulated autopilot (encode) and the mission side (decode), which sees only MAVLink.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+UINT16_MAX = 65535
+OBSTACLE_DISTANCE_BEAMS = 72          # distances[] per OBSTACLE_DISTANCE message
+
+
+def obstacle_distance_messages(ranges: np.ndarray, time_usec: int, cfg) -> list:
+    """OBSTACLE_DISTANCE messages covering all beams (72 per message, angle_offset per chunk)."""
+    inc = 360.0 / len(ranges)
+    max_cm = int(round(cfg.range_m * 100))
+    cm = np.where(np.isfinite(ranges), np.round(ranges * 100), max_cm + 1)
+    cm = np.clip(cm, int(cfg.min_range_m * 100), max_cm + 1).astype(int)
+    msgs = []
+    for k in range(0, len(ranges), OBSTACLE_DISTANCE_BEAMS):
+        chunk = cm[k:k + OBSTACLE_DISTANCE_BEAMS].tolist()
+        msgs.append(mavlink.MAVLink_obstacle_distance_message(
+            time_usec, mavlink.MAV_DISTANCE_SENSOR_LASER, chunk, 0,
+            int(cfg.min_range_m * 100), max_cm, inc, k * inc, mavlink.MAV_FRAME_BODY_FRD))
+    return msgs
+
+
+def ranges_from_messages(msgs) -> tuple[np.ndarray, np.ndarray, float]:
+    """(angles_rad body FRD, ranges_m with inf for no return, max_range_m) of one scan."""
+    angles, ranges = [], []
+    max_range = 0.0
+    for m in msgs:
+        inc = m.increment_f if m.increment_f > 0 else float(m.increment)
+        max_range = m.max_distance / 100.0
+        for j, d in enumerate(m.distances):
+            if d == UINT16_MAX:
+                continue
+            angles.append(math.radians(m.angle_offset + j * inc))
+            ranges.append(math.inf if d > m.max_distance else d / 100.0)
+    return np.array(angles), np.array(ranges), max_range

@@ -1,0 +1,177 @@
+"""Worlds: the area of interest, tree trunks and obstacle polygons, as hand-editable JSON.
+
+Generators reproduce the paper's environments (RESULTS, Setup): `grass` with no obstacles
+and `forest` with 0.05 trunks/m^2 of radius 0.1-0.4 m, over square areas of 1600, 3600 or
+6400 m^2. Coordinates are metres in a local frame, x north and y east of the origin.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from froshe_flight.errors import ConfigError
+
+PAPER_AREAS_M2 = (1600, 3600, 6400)
+FOREST_DENSITY = 0.05            # trees per m^2 (paper)
+TREE_RADIUS_M = (0.1, 0.4)
+TREE_MIN_SPACING_M = 2.0         # centre to centre, so a UAV fits between trunks
+START_CLEARANCE_M = 4.0          # no trunk within 4 m of the start (paper)
+
+
+class WorldError(ConfigError):
+    """A world file is malformed; the message names the field."""
+
+
+@dataclass
+class World:
+    name: str
+    origin: dict
+    area: np.ndarray                       # (k, 2) polygon vertices, x north / y east
+    trees: np.ndarray                      # (n, 3) x, y, radius
+    obstacles: list[np.ndarray] = field(default_factory=list)
+    start: tuple[float, float] = (0.0, 0.0)
+    tree_height_m: float = 10.0
+
+    @property
+    def home(self) -> tuple[float, float, float]:
+        return (self.origin["lat_deg"], self.origin["lon_deg"], self.origin["alt_m"])
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        lo, hi = self.area.min(axis=0), self.area.max(axis=0)
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+    def area_m2(self) -> float:
+        x, y = self.area[:, 0], self.area[:, 1]
+        return 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
+
+    def tree_index(self) -> cKDTree | None:
+        return cKDTree(self.trees[:, :2]) if len(self.trees) else None
+
+    def spawn_points(self, n: int, spacing_m: float = 1.5) -> list[tuple[float, float]]:
+        """n start positions within 5 m of each other around the start (paper)."""
+        sx, sy = self.start
+        if n == 1:
+            return [(sx, sy)]
+        pts = [(sx, sy + spacing_m * (i - (n - 1) / 2)) for i in range(n)]
+        if math.dist(pts[0], pts[-1]) > 5.0:             # more than 4 vehicles: two rows
+            half = (n + 1) // 2
+            pts = [(sx + spacing_m * (i // half), sy + spacing_m * (i % half - (half - 1) / 2))
+                   for i in range(n)]
+        return pts
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "origin": dict(self.origin),
+                "area": self.area.tolist(), "trees": self.trees.tolist(),
+                "obstacles": [o.tolist() for o in self.obstacles],
+                "start": list(self.start), "tree_height_m": self.tree_height_m}
+
+    def save(self, path: Path) -> None:
+        Path(path).write_text(json.dumps(self.to_json(), indent=1))
+
+
+def _points(value, field_name: str, width: int, min_rows: int = 0) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise WorldError(f"world field {field_name!r}: expected a list of [{width} numbers]") from None
+    if arr.size == 0 and min_rows == 0:
+        return np.zeros((0, width))
+    if arr.ndim != 2 or arr.shape[1] != width or len(arr) < min_rows:
+        raise WorldError(f"world field {field_name!r}: expected at least {min_rows} rows of "
+                         f"{width} numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise WorldError(f"world field {field_name!r}: values must be finite")
+    return arr
+
+
+def world_from_json(data, source: str = "world") -> World:
+    if not isinstance(data, dict):
+        raise WorldError(f"{source}: a world file is a JSON object")
+    for key in ("name", "origin", "area", "start"):
+        if key not in data:
+            raise WorldError(f"{source}: missing world field {key!r}")
+    origin = data["origin"]
+    if not isinstance(origin, dict):
+        raise WorldError(f"{source}: world field 'origin' must be an object")
+    for key, lim in (("lat_deg", 90), ("lon_deg", 180), ("alt_m", 10000)):
+        v = origin.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > lim:
+            raise WorldError(f"{source}: world field 'origin.{key}' must be a number within ±{lim}")
+    area = _points(data["area"], "area", 2, 3)
+    trees = _points(data.get("trees", []), "trees", 3)
+    if len(trees) and np.any(trees[:, 2] <= 0):
+        raise WorldError(f"{source}: world field 'trees': radius_m must be > 0")
+    obstacles = []
+    for k, poly in enumerate(data.get("obstacles", []) or []):
+        obstacles.append(_points(poly, f"obstacles[{k}]", 2, 3))
+    start = _points([data["start"]], "start", 2, 1)[0]
+    height = data.get("tree_height_m", 10.0)
+    if isinstance(height, bool) or not isinstance(height, (int, float)) or not height > 0:
+        raise WorldError(f"{source}: world field 'tree_height_m' must be a number > 0")
+    if not isinstance(data["name"], str) or not data["name"]:
+        raise WorldError(f"{source}: world field 'name' must be a non-empty string")
+    from matplotlib.path import Path as PolygonPath
+    if not PolygonPath(area).contains_point(start):
+        raise WorldError(f"{source}: world field 'start' {start.tolist()} is outside 'area'")
+    return World(data["name"], {k: float(origin[k]) for k in ("lat_deg", "lon_deg", "alt_m")},
+                 area, trees, obstacles, (float(start[0]), float(start[1])), float(height))
+
+
+def load_world(path: Path) -> World:
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot read world file: {exc}") from exc
+    except json.JSONDecodeError as exc:
+        raise WorldError(f"{path}: not valid JSON: {exc}") from exc
+    return world_from_json(data, str(path))
+
+
+def generate(kind: str, area_m2: float = 1600, seed: int = 0,
+             origin=(47.397742, 8.545594, 488.0)) -> World:
+    """The paper's `grass` or `forest` over a square of `area_m2`, start near a corner."""
+    if kind not in ("grass", "forest"):
+        raise WorldError(f"unknown world kind {kind!r}; use grass, forest or a JSON file")
+    if not area_m2 > 0:
+        raise WorldError(f"area must be > 0 m^2, got {area_m2}")
+    side = math.sqrt(area_m2)
+    area = np.array([[0, 0], [side, 0], [side, side], [0, side]], dtype=float)
+    start = (3.0, 3.0)
+    trees = np.zeros((0, 3))
+    if kind == "forest":
+        rng = np.random.default_rng(seed)
+        want = int(round(FOREST_DENSITY * area_m2))
+        placed: list[tuple[float, float, float]] = []
+        tries = 0
+        while len(placed) < want and tries < 200 * want:
+            tries += 1
+            x, y = rng.uniform(0.0, side, 2)
+            if math.dist((x, y), start) < START_CLEARANCE_M:
+                continue
+            if any((x - px) ** 2 + (y - py) ** 2 < TREE_MIN_SPACING_M ** 2 for px, py, _ in placed):
+                continue
+            placed.append((float(x), float(y), float(rng.uniform(*TREE_RADIUS_M))))
+        trees = np.array(placed)
+    return World(f"{kind}-{int(area_m2)}-s{seed}",
+                 {"lat_deg": origin[0], "lon_deg": origin[1], "alt_m": origin[2]},
+                 area, trees, [], start, 10.0)
+
+
+def resolve(spec: str, area_m2: float = 1600, seed: int = 0) -> World:
+    """`grass`, `forest` or a path to a world file."""
+    return generate(spec, area_m2, seed) if spec in ("grass", "forest") else load_world(Path(spec))
+
+
+def collisions(track_xy: np.ndarray, world: World, radius_m: float) -> tuple[int, float]:
+    """(number of track samples closer than `radius_m` to a trunk, minimum trunk clearance)."""
+    if len(world.trees) == 0 or len(track_xy) == 0:
+        return 0, math.inf
+    dist, idx = world.tree_index().query(track_xy)
+    clearance = dist - world.trees[idx, 2]
+    return int(np.sum(clearance < radius_m)), float(clearance.min())

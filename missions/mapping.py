@@ -1,0 +1,265 @@
+"""Occupancy grid built only from MAVLink: OBSTACLE_DISTANCE scans placed at the vehicle pose
+(LOCAL_POSITION_NED + ATTITUDE, interpolated to the scan's timestamp).
+
+Log-odds per cell; frames are the vehicle's local NED (x north, y east). Maps of several
+vehicles merge by summing log-odds (order-independent) and travel as compact deltas.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.path import Path as PolygonPath
+
+from froshe_flight.mavlink.obstacle_distance import ranges_from_messages
+
+L_FREE, L_OCC = -0.4, 0.85          # log-odds increments of a free / occupied observation
+L_MIN, L_MAX = -2.0, 3.5
+FREE_BELOW, OCC_ABOVE = -0.2, 0.5   # classification thresholds
+QUANT = 20.0                        # delta quantisation: log-odds * 20 in int8
+
+
+@dataclass(frozen=True)
+class MapDelta:
+    """Changed cells of a map since the last delta: flat indices and quantised log-odds."""
+    indices: np.ndarray          # int32
+    values: np.ndarray           # int8, log-odds * QUANT
+
+    @property
+    def nbytes(self) -> int:
+        return self.indices.nbytes + self.values.nbytes
+
+
+class OccupancyGrid:
+    def __init__(self, area: np.ndarray, resolution_m: float = 0.2, margin_m: float = 2.0):
+        self.area = np.asarray(area, dtype=float)
+        self.res = resolution_m
+        lo = self.area.min(axis=0) - margin_m
+        hi = self.area.max(axis=0) + margin_m
+        self.origin = lo
+        self.shape = (int(math.ceil((hi[0] - lo[0]) / resolution_m)),
+                      int(math.ceil((hi[1] - lo[1]) / resolution_m)))
+        self.logodds = np.zeros(self.shape, dtype=np.float32)
+        cx, cy = self.cell_centres()
+        inside = PolygonPath(self.area).contains_points(np.column_stack([cx.ravel(), cy.ravel()]))
+        self.area_mask = inside.reshape(self.shape)
+        self._dirty = np.zeros(self.shape, dtype=bool)
+
+    def like(self) -> "OccupancyGrid":
+        """An empty grid with the same geometry."""
+        g = object.__new__(OccupancyGrid)
+        g.area, g.res, g.origin, g.shape, g.area_mask = self.area, self.res, self.origin, self.shape, self.area_mask
+        g.logodds = np.zeros(self.shape, dtype=np.float32)
+        g._dirty = np.zeros(self.shape, dtype=bool)
+        return g
+
+    # --- geometry -----------------------------------------------------------------------
+    def cell_centres(self):
+        ix, iy = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
+        return self.origin[0] + (ix + 0.5) * self.res, self.origin[1] + (iy + 0.5) * self.res
+
+    def cell_of(self, x, y):
+        return (np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int),
+                np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int))
+
+    def centre_of(self, ix, iy):
+        return (self.origin[0] + (np.asarray(ix) + 0.5) * self.res,
+                self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
+
+    def inside(self, ix, iy):
+        return (ix >= 0) & (iy >= 0) & (ix < self.shape[0]) & (iy < self.shape[1])
+
+    # --- classification -----------------------------------------------------------------
+    @property
+    def free(self) -> np.ndarray:
+        return self.logodds < FREE_BELOW
+
+    @property
+    def occupied(self) -> np.ndarray:
+        return self.logodds > OCC_ABOVE
+
+    @property
+    def known(self) -> np.ndarray:
+        return self.free | self.occupied
+
+    def explored_fraction(self) -> float:
+        """E: known cells of the area of interest over all its cells."""
+        return float(np.count_nonzero(self.known & self.area_mask) / np.count_nonzero(self.area_mask))
+
+    def explored_area_m2(self) -> float:
+        return float(np.count_nonzero(self.known)) * self.res ** 2
+
+    # --- updates ------------------------------------------------------------------------
+    def insert_scan(self, x: float, y: float, yaw: float, angles_body: np.ndarray,
+                    ranges: np.ndarray, max_range_m: float) -> None:
+        """Carve free space along each beam and mark its end cell occupied (if it hit)."""
+        a = yaw + angles_body
+        ca, sa = np.cos(a), np.sin(a)
+        hit = np.isfinite(ranges)
+        free_len = np.where(hit, ranges - 0.5 * self.res, max_range_m)
+        step = 0.5 * self.res
+        t = np.arange(0.0, max_range_m, step)
+        mask = t[None, :] <= free_len[:, None]
+        px = (x + ca[:, None] * t[None, :])[mask]
+        py = (y + sa[:, None] * t[None, :])[mask]
+        ix, iy = self.cell_of(px, py)
+        ok = self.inside(ix, iy)
+        nx = self.shape[1]
+        free_idx = ix[ok] * nx + iy[ok]
+        hx, hy = self.cell_of(x + ca[hit] * ranges[hit], y + sa[hit] * ranges[hit])
+        ok = self.inside(hx, hy)
+        occ_idx = hx[ok] * nx + hy[ok]
+        flat = self.logodds.reshape(-1)
+        touched = np.zeros(flat.size, dtype=bool)
+        touched[free_idx] = True
+        touched[occ_idx] = False
+        flat[touched] += L_FREE
+        occ = np.zeros(flat.size, dtype=bool)
+        occ[occ_idx] = True
+        flat[occ] += L_OCC
+        np.clip(flat, L_MIN, L_MAX, out=flat)
+        dirty = self._dirty.reshape(-1)
+        dirty |= touched
+        dirty |= occ
+
+    # --- exchange -----------------------------------------------------------------------
+    def take_delta(self) -> MapDelta:
+        idx = np.flatnonzero(self._dirty).astype(np.int32)
+        vals = np.round(self.logodds.reshape(-1)[idx] * QUANT).astype(np.int8)
+        self._dirty[:] = False
+        return MapDelta(idx, vals)
+
+    def apply_delta(self, delta: MapDelta) -> None:
+        self.logodds.reshape(-1)[delta.indices] = delta.values.astype(np.float32) / QUANT
+
+
+def merge(*grids: OccupancyGrid) -> OccupancyGrid:
+    """Global map M: the log-odds of every vehicle's map summed, then clipped (commutative)."""
+    out = grids[0].like()
+    total = np.sum([g.logodds for g in grids], axis=0, dtype=np.float32)
+    np.clip(total, L_MIN, L_MAX, out=out.logodds)
+    return out
+
+
+class PoseHistory:
+    """Recent LOCAL_POSITION_NED / ATTITUDE samples, interpolated at a timestamp."""
+
+    def __init__(self, horizon_s: float = 2.0, stale_s: float = 0.15):
+        self.horizon_us = int(horizon_s * 1e6)
+        self.stale_us = int(stale_s * 1e6)
+        self.pos_t: list[int] = []
+        self.pos: list[tuple[float, float, float]] = []
+        self.yaw_t: list[int] = []
+        self.yaw: list[float] = []
+
+    def _trim(self, ts, vals) -> None:
+        cut = bisect.bisect_left(ts, ts[-1] - self.horizon_us)
+        del ts[:cut], vals[:cut]
+
+    def add_position(self, t_us: int, x: float, y: float, z: float) -> None:
+        self.pos_t.append(t_us)
+        self.pos.append((x, y, z))
+        self._trim(self.pos_t, self.pos)
+
+    def add_yaw(self, t_us: int, yaw: float) -> None:
+        self.yaw_t.append(t_us)
+        self.yaw.append(yaw)
+        self._trim(self.yaw_t, self.yaw)
+
+    def _interp(self, ts, vals, t_us, angle=False):
+        if not ts:
+            return None
+        k = bisect.bisect_left(ts, t_us)
+        if k < len(ts) and ts[k] == t_us:
+            return vals[k]
+        if k == 0 or k == len(ts):
+            j = 0 if k == 0 else len(ts) - 1
+            return vals[j] if abs(ts[j] - t_us) <= self.stale_us else None
+        t0, t1 = ts[k - 1], ts[k]
+        if t1 - t0 > self.stale_us:
+            return None
+        w = (t_us - t0) / (t1 - t0)
+        v0, v1 = vals[k - 1], vals[k]
+        if angle:
+            return v0 + w * ((v1 - v0 + math.pi) % (2 * math.pi) - math.pi)
+        return tuple(a + w * (b - a) for a, b in zip(v0, v1))
+
+    def pose_at(self, t_us: int):
+        """(x, y, z, yaw) at t_us, or None when the pose there is stale/unknown."""
+        p = self._interp(self.pos_t, self.pos, t_us)
+        y = self._interp(self.yaw_t, self.yaw, t_us, angle=True)
+        if p is None or y is None:
+            return None
+        return (*p, y)
+
+
+class MapBuilder:
+    """Feeds one vehicle's MAVLink stream into a grid; counts what it had to drop."""
+
+    def __init__(self, grid: OccupancyGrid, band_m: tuple[float, float] = (1.0, 4.0),
+                 ground_down_m: float = 0.0):
+        self.grid = grid
+        self.band = band_m
+        self.ground_down_m = ground_down_m       # local z of the ground (home)
+        self.poses = PoseHistory()
+        self._scan_t: int | None = None
+        self._parts: list = []
+        self.inserted = self.dropped_band = self.dropped_stale = 0
+
+    def handle(self, msg) -> None:
+        t = msg.get_type()
+        if t == "LOCAL_POSITION_NED":
+            self.poses.add_position(msg.time_boot_ms * 1000, msg.x, msg.y, msg.z)
+        elif t == "ATTITUDE":
+            self.poses.add_yaw(msg.time_boot_ms * 1000, msg.yaw)
+        elif t == "OBSTACLE_DISTANCE":
+            if self._scan_t is not None and msg.time_usec != self._scan_t:
+                self._flush()
+            self._scan_t = msg.time_usec
+            self._parts.append(msg)
+            covered = sum(len(m.distances) * (m.increment_f or m.increment) for m in self._parts)
+            if covered >= 360.0 - 1e-6:
+                self._flush()
+
+    def _flush(self) -> None:
+        parts, t_us = self._parts, self._scan_t
+        self._parts, self._scan_t = [], None
+        if not parts:
+            return
+        pose = self.poses.pose_at(t_us)
+        if pose is None:
+            self.dropped_stale += 1
+            return
+        x, y, z, yaw = pose
+        height = self.ground_down_m - z
+        if not self.band[0] <= height <= self.band[1]:
+            self.dropped_band += 1
+            return
+        angles, ranges, max_range = ranges_from_messages(parts)
+        self.grid.insert_scan(x, y, yaw, angles, ranges, max_range)
+        self.inserted += 1
+
+
+def truth_reachable_free(grid: OccupancyGrid, trees: np.ndarray, start_xy,
+                         offset_xy=(0.0, 0.0)) -> np.ndarray:
+    """Harness only: cells inside the area, not in a trunk, connected to the start.
+
+    `offset_xy` moves world coordinates into the grid's frame."""
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+    cx, cy = grid.cell_centres()
+    free = grid.area_mask.copy()
+    if len(trees):
+        pts = np.column_stack([cx.ravel(), cy.ravel()])
+        centres = trees[:, :2] + np.asarray(offset_xy)
+        d, i = cKDTree(centres).query(pts)
+        free &= (d > trees[i, 2]).reshape(grid.shape)
+    labels, _ = ndimage.label(free)
+    sx, sy = grid.cell_of(start_xy[0] + offset_xy[0], start_xy[1] + offset_xy[1])
+    return labels == labels[int(sx), int(sy)] if labels[int(sx), int(sy)] else free
+
+
+def truth_coverage(grid: OccupancyGrid, reachable: np.ndarray) -> float:
+    return float(np.count_nonzero(grid.known & reachable) / max(1, np.count_nonzero(reachable)))
