@@ -10,6 +10,17 @@ from pathlib import Path
 from froshe_flight.errors import FlightCoreError
 
 
+_SUMMARY_LINES = {
+    "ekf": "EKF       position RMS {position_rms_m:.3f} m | velocity RMS {velocity_rms_m_s:.3f} m/s"
+           " | attitude RMS {attitude_rms_deg:.2f} deg",
+    "hover": "HOVER     horizontal RMS {horizontal_rms_m:.3f} m | vertical RMS {vertical_rms_m:.3f} m",
+    "step": "STEP      within 0.2 m after {settle_time_s:.2f} s | overshoot {overshoot_pct:.1f} % | "
+            "max speed {max_horizontal_speed_m_s:.2f} m/s",
+    "square": "SQUARE    tracking RMS {horizontal_rms_m:.3f} m | EKF position RMS "
+              "{ekf_position_rms_m:.3f} m",
+}
+
+
 def _fly(args: argparse.Namespace) -> int:
     from froshe_flight.fly import fly_pattern, plot_track
     from froshe_flight.settings import load_settings
@@ -25,21 +36,9 @@ def _fly(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     flight.recorder.write_csv(out / "track.csv")
     plot_track(flight, out / "track.png", f"froshe fly {args.pattern} ({args.airframe})")
-    ekf = summary["ekf"]
-    print(f"EKF       position RMS {ekf['position_rms_m']:.3f} m | velocity RMS "
-          f"{ekf['velocity_rms_m_s']:.3f} m/s | attitude RMS {ekf['attitude_rms_deg']:.2f} deg")
-    if "hover" in summary:
-        h = summary["hover"]
-        print(f"HOVER     horizontal RMS {h['horizontal_rms_m']:.3f} m | vertical RMS "
-              f"{h['vertical_rms_m']:.3f} m")
-    if "step" in summary:
-        s = summary["step"]
-        print(f"STEP      within 0.2 m after {s['settle_time_s']:.2f} s | overshoot "
-              f"{s['overshoot_pct']:.1f} % | max speed {s['max_horizontal_speed_m_s']:.2f} m/s")
-    if "square" in summary:
-        s = summary["square"]
-        print(f"SQUARE    tracking RMS {s['horizontal_rms_m']:.3f} m | EKF position RMS "
-              f"{s['ekf_position_rms_m']:.3f} m")
+    for key, line in _SUMMARY_LINES.items():
+        if key in summary:
+            print(line.format(**summary[key]))
     print(f"SIM TIME -- {summary['sim_time_s']:.2f} s | WALL TIME -- {wall:.2f} s | "
           f"REAL-TIME FACTOR -- {summary['real_time_factor']:.1f} x")
     print(f"Track: {out / 'track.csv'}  Plot: {out / 'track.png'}")

@@ -4,7 +4,6 @@ Everything leaves here in SI units, NED/FRD frames and geodetic degrees/metres.
 """
 from __future__ import annotations
 
-import math
 import os
 
 import jsbsim
@@ -127,6 +126,3 @@ class JSBSimDynamics:
     def time_s(self) -> float:
         return self.fdm.get_sim_time()
 
-
-def is_finite(values) -> bool:
-    return all(math.isfinite(v) for v in values)

@@ -149,7 +149,7 @@ class Ekf:
         left out. Before GPS aiding first starts, a fake-position constraint stops horizontal
         drift (EKF2 on the ground); a later GPS outage is flown by dead reckoning.
         """
-        pr, st = self.params, self.status
+        pr = self.params
         rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
         if gps is not None and self._gps_usable(gps):
             pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),

@@ -13,10 +13,12 @@ import numpy as np
 from froshe_flight.clock import SimClock
 from froshe_flight.control import NAN, Setpoint
 from froshe_flight.settings import load_settings
-from froshe_flight.track import TrackRecorder, angle_error, columns, rms
+from froshe_flight.track import COLUMNS, TrackRecorder, angle_error, columns, rms
 from froshe_flight.vehicle import DEFAULT_HOME, Simulation, Vehicle
 
 PATTERNS = ("hover", "step", "square")
+COL_ARMED, COL_AGL = COLUMNS.index("armed"), COLUMNS.index("height_agl_m")
+COL_MOTOR_MIN, COL_MOTOR_MAX = COLUMNS.index("motor_min"), COLUMNS.index("motor_max")
 
 
 class FlightError(RuntimeError):
@@ -186,11 +188,6 @@ def summarize(f: Flight, pattern: str, start_ned) -> dict:
     out["min_motor"] = float(track[:, COL_MOTOR_MIN].min())
     return out
 
-
-from froshe_flight.track import COLUMNS as _C  # noqa: E402
-
-COL_ARMED, COL_AGL = _C.index("armed"), _C.index("height_agl_m")
-COL_MOTOR_MIN, COL_MOTOR_MAX = _C.index("motor_min"), _C.index("motor_max")
 
 
 def plot_track(f: Flight, path, title: str) -> None:

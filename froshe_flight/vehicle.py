@@ -5,7 +5,6 @@ Several vehicles share one SimClock and step in lockstep (`Simulation`).
 """
 from __future__ import annotations
 
-import math
 from math import sqrt  # rotor thrust fraction -> command (thrust ~ omega^2 ~ command^2)
 from dataclasses import dataclass
 
@@ -222,6 +221,3 @@ def wait_until(sim: Simulation, condition, timeout_s: float) -> bool:
         sim.step()
     return bool(condition())
 
-
-def finite(values) -> bool:
-    return all(math.isfinite(v) for v in values)

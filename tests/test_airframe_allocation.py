@@ -1,7 +1,6 @@
 """Airframe data from the JSBSim model, refusal of inconsistent models, control allocation."""
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 

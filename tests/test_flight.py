@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from froshe_flight.control import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
