@@ -1,6 +1,7 @@
 """Airframe data from the JSBSim model, refusal of inconsistent models, control allocation."""
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -13,6 +14,15 @@ from froshe_flight.allocation import ControlAllocator
 from froshe_flight.errors import ModelError
 
 X500_XML = vehicle_models.root_dir() / "aircraft" / "x500" / "x500.xml"
+
+
+def test_f550_figures_come_from_the_model():
+    a = load_airframe("f550")
+    assert a.mav_type == 13 and a.mass_kg == pytest.approx(2.3) and a.km_m == 0.07
+    assert a.kf_n_per_rad2_s2 == pytest.approx(1.2216e-7 * (60 / (2 * 3.141592653589793)) ** 2, rel=1e-5)
+    arms = [math.hypot(*r.position_frd_m[:2]) for r in a.rotors]
+    assert len(a.rotors) == 6 and arms == pytest.approx([0.27] * 6, abs=1e-4)
+    assert [r.spin for r in a.rotors] == [1, -1, 1, -1, 1, -1]
 
 
 def test_x500_figures_come_from_the_model():
@@ -79,11 +89,13 @@ def test_model_loads_without_output_on_stdout():
     assert out.stdout == ""
 
 
-def test_allocation_reproduces_commanded_wrench_when_unsaturated():
-    alloc = ControlAllocator(load_airframe("x500"))
+@pytest.mark.parametrize("airframe", ["x500", "f550"])
+def test_allocation_reproduces_commanded_wrench_when_unsaturated(airframe):
+    af = load_airframe(airframe)
+    alloc = ControlAllocator(af)
     thrust_only = alloc.wrench(alloc.allocate(0.0, 0.0, 0.0, 0.5))
     assert thrust_only[:3] == pytest.approx([0, 0, 0], abs=1e-9)
-    assert thrust_only[3] == pytest.approx(0.5 * 4 * 8.54858, rel=1e-9)
+    assert thrust_only[3] == pytest.approx(0.5 * len(af.rotors) * af.max_thrust_per_rotor_n, rel=1e-9)
     unit = {k: alloc.wrench(alloc.allocate(*(0.1 * (np.arange(3) == k)), 0.5)) - thrust_only
             for k in range(3)}
     for k in range(3):
@@ -95,12 +107,14 @@ def test_allocation_reproduces_commanded_wrench_when_unsaturated():
     assert np.allclose(combined, expected, rtol=0.01, atol=1e-6)
 
 
-def test_saturation_keeps_thrust_and_roll_pitch_and_gives_yaw():
-    alloc = ControlAllocator(load_airframe("x500"))
+@pytest.mark.parametrize("airframe", ["x500", "f550"])
+def test_saturation_keeps_thrust_and_roll_pitch_and_gives_yaw(airframe):
+    af = load_airframe(airframe)
+    alloc = ControlAllocator(af)
     ref = alloc.wrench(alloc.allocate(0.1, -0.05, 0.0, 0.8))
     w = alloc.wrench(alloc.allocate(0.1, -0.05, 0.6, 0.8))   # yaw pushes motors past 1
     assert alloc.saturated or max(alloc.allocate(0.1, -0.05, 0.6, 0.8)) <= 1.0
     assert w[0] == pytest.approx(ref[0], rel=0.01) and w[1] == pytest.approx(ref[1], rel=0.01)
     assert w[3] == pytest.approx(ref[3], rel=0.05)
-    full_yaw = alloc.effectiveness @ (alloc.mix[:, 2] * 0.6) * 8.54858
+    full_yaw = alloc.effectiveness @ (alloc.mix[:, 2] * 0.6) * af.max_thrust_per_rotor_n
     assert 0 < w[2] < full_yaw[2]

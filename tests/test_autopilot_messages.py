@@ -210,3 +210,13 @@ def test_param_set_persists_across_restart(tmp_path):
     c2.send(M.MAVLink_param_request_list_message(1, 1))
     values = c2.run(0.1)
     assert sum(m.get_type() == "PARAM_VALUE" for m in values) == len(fleet2.autopilots[0].params)
+
+
+def test_mixed_fleet_reports_each_airframe_type(tmp_path):
+    fleet = build_fleet(3, airframes=("x500", "f550", "f550"), state_dir=tmp_path)
+    clients = [LockstepClient.attach(fleet.sim, ap) for ap in fleet.autopilots]
+    types = [c.wait_for("HEARTBEAT", 2.0).type for c in clients]
+    assert types == [M.MAV_TYPE_QUADROTOR, M.MAV_TYPE_HEXAROTOR, M.MAV_TYPE_HEXAROTOR]
+    hover = [ap.params["MPC_THR_HOVER"] for ap in fleet.autopilots]
+    assert hover == [0.59, 0.5, 0.5]
+    assert [c.wait_for("HEARTBEAT", 2.0).get_srcSystem() for c in clients] == [1, 2, 3]

@@ -4,20 +4,27 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from froshe_flight.control import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
 from froshe_flight.track import columns
 
 
-def test_hover_at_2m_for_30s():
-    _, s = fly_pattern("hover", seed=1)
+AIRFRAMES = pytest.mark.parametrize("airframe", ["x500", "f550"])
+
+
+@AIRFRAMES
+def test_hover_at_2m_for_30s(airframe):
+    _, s = fly_pattern("hover", airframe=airframe, seed=1)
+    assert s["airframe"] == airframe
     assert s["hover"]["horizontal_rms_m"] <= 0.15
     assert s["hover"]["vertical_rms_m"] <= 0.10
 
 
-def test_ekf_over_a_10m_square_at_2m_s(square_flight):
-    flight, s = square_flight
+@AIRFRAMES
+def test_ekf_over_a_10m_square_at_2m_s(airframe):
+    flight, s = fly_pattern("square", airframe=airframe, seed=3)
     t0, t1 = flight.phases["square"]
     assert t1 - t0 >= 60.0
     sq = s["square"]
@@ -51,8 +58,9 @@ def test_gps_outage_of_5s_then_recovery_within_5s():
     assert np.linalg.norm(np.subtract(v.ekf.v, v.truth_velocity_ned())) < 0.2
 
 
-def test_10m_horizontal_step():
-    flight, s = fly_pattern("step", seed=2)
+@AIRFRAMES
+def test_10m_horizontal_step(airframe):
+    flight, s = fly_pattern("step", airframe=airframe, seed=2)
     step = s["step"]
     assert step["settle_time_s"] <= 10.0
     assert step["overshoot_pct"] <= 10.0

@@ -96,3 +96,21 @@ async def test_mavsdk_flies_two_vehicles_from_one_mavsdk(tmp_path):
             assert sorted(by_id) == [1, 2]
             await asyncio.gather(*(fly_arm_takeoff_offboard_land(by_id[i + 1], fleet.autopilots[i])
                                    for i in range(2)))
+
+
+@pytest.mark.asyncio
+async def test_mavsdk_sees_and_flies_a_hexarotor(tmp_path):
+    import json
+
+    from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+    with running_fleet(1, speed_factor=2.0, state_dir=tmp_path, airframes=("f550",)) as fleet:
+        async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as mavsdk:
+            await mavsdk.add_any_connection("udpin://0.0.0.0:14540")
+            (system,) = await _systems(mavsdk, 1)
+            direct = MavlinkDirectAsync(system)
+            async for hb in direct.subscribe_message("HEARTBEAT"):
+                if hb.system_id == 1 and hb.component_id == 1:
+                    break
+            fields = json.loads(hb.fields_json)
+            assert fields["type"] in (13, "MAV_TYPE_HEXAROTOR")   # MAVSDK reads a hexarotor
+            await fly_arm_takeoff_offboard_land(system, fleet.autopilots[0])
