@@ -1,0 +1,80 @@
+"""Shortest paths on an occupancy grid: 8-connected graph of traversable cells (scipy Dijkstra).
+
+Traversable = known free, outside obstacles inflated by the vehicle radius + margin; unknown
+space is either forbidden (`allow_unknown=False`) or allowed at a cost factor (optimistic
+planning towards frontiers).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from missions.mapping import OccupancyGrid
+
+_STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+def traversable_mask(grid: OccupancyGrid, inflate_m: float, allow_unknown: bool = False) -> np.ndarray:
+    occ = grid.occupied
+    r = int(math.ceil(inflate_m / grid.res))
+    if r > 0 and occ.any():
+        yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) <= r * r)
+    ok = ~occ & (grid.free | (allow_unknown & ~grid.known))
+    return ok
+
+
+class GridGraph:
+    def __init__(self, grid: OccupancyGrid, traversable: np.ndarray, unknown_cost: float = 1.0):
+        self.grid = grid
+        self.mask = traversable
+        self.shape = traversable.shape
+        n = traversable.size
+        cost = np.where(grid.known, 1.0, unknown_cost).ravel()
+        rows, cols, w = [], [], []
+        idx = np.arange(n).reshape(self.shape)
+        for di, dj in _STEPS:
+            a = traversable[max(0, -di):self.shape[0] - max(0, di), max(0, -dj):self.shape[1] - max(0, dj)]
+            b = traversable[max(0, di):, max(0, dj):][:a.shape[0], :a.shape[1]]
+            both = a & b
+            src = idx[max(0, -di):self.shape[0] - max(0, di), max(0, -dj):self.shape[1] - max(0, dj)][both]
+            dst = src + di * self.shape[1] + dj
+            rows.append(src)
+            cols.append(dst)
+            w.append(math.hypot(di, dj) * grid.res * 0.5 * (cost[src] + cost[dst]))
+        self.matrix = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                                 shape=(n, n))
+
+    def flat(self, ix: int, iy: int) -> int:
+        return int(ix) * self.shape[1] + int(iy)
+
+    def nearest_traversable(self, ix: int, iy: int) -> tuple[int, int] | None:
+        if not self.mask.any():
+            return None
+        if 0 <= ix < self.shape[0] and 0 <= iy < self.shape[1] and self.mask[ix, iy]:
+            return int(ix), int(iy)
+        _, (ii, jj) = ndimage.distance_transform_edt(~self.mask, return_indices=True)
+        ix, iy = np.clip(ix, 0, self.shape[0] - 1), np.clip(iy, 0, self.shape[1] - 1)
+        return int(ii[ix, iy]), int(jj[ix, iy])
+
+    def distances(self, sources: list[tuple[int, int]], with_predecessors: bool = False):
+        """Path length (m) from each source cell to every cell (inf where unreachable)."""
+        flat = [self.flat(*s) for s in sources]
+        out = dijkstra(self.matrix, directed=True, indices=flat, return_predecessors=with_predecessors)
+        if with_predecessors:
+            d, pred = out
+            return d.reshape(len(flat), *self.shape), pred
+        return out.reshape(len(flat), *self.shape)
+
+    def path(self, pred_row: np.ndarray, goal: tuple[int, int]) -> list[tuple[int, int]]:
+        """Cells from the source to `goal` along the Dijkstra predecessors ([] if unreachable)."""
+        node = self.flat(*goal)
+        cells = []
+        while node >= 0:
+            cells.append(divmod(node, self.shape[1]))
+            node = pred_row[node]
+        return cells[::-1] if len(cells) > 1 or cells else []

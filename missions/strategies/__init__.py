@@ -1,0 +1,18 @@
+"""Exploration strategies behind one interface, switched by name."""
+from __future__ import annotations
+
+from missions.strategies.base import Decision, RobotState, Strategy
+
+
+def make_strategy(name: str, n_robots: int, seed: int = 0, **kw) -> Strategy:
+    from missions.strategies.burgard import Burgard
+    from missions.strategies.froshe.strategy import FroShe
+    from missions.strategies.greedy import Greedy
+    table = {"froshe": FroShe, "greedy": Greedy, "burgard": Burgard}
+    if name not in table:
+        raise ValueError(f"unknown strategy {name!r}; choose from {', '.join(table)}")
+    return table[name](n_robots=n_robots, seed=seed, **kw)
+
+
+STRATEGY_NAMES = ("froshe", "greedy", "burgard")
+__all__ = ["Decision", "RobotState", "Strategy", "make_strategy", "STRATEGY_NAMES"]

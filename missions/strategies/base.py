@@ -1,0 +1,50 @@
+"""The Strategy interface: map, frontiers, robot poses and time in; a target per robot out."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from missions.frontiers import Frontier
+from missions.gridgraph import GridGraph, traversable_mask
+from missions.mapping import OccupancyGrid
+
+
+@dataclass(frozen=True)
+class RobotState:
+    robot_id: int
+    xy: tuple[float, float]
+
+
+@dataclass
+class Decision:
+    """Targets (x, y) per robot id (None: no target), plus what the strategy saw/decided."""
+    targets: dict[int, tuple[float, float] | None]
+    debug: dict = field(default_factory=dict)
+    done: bool = False
+
+
+class Strategy:
+    name = "strategy"
+    inflate_m = 0.5                 # vehicle radius + margin used when judging reachability
+
+    def __init__(self, n_robots: int, seed: int = 0, explored_target: float = 0.99):
+        self.n_robots = n_robots
+        self.rng = np.random.default_rng(seed)
+        self.explored_target = explored_target
+
+    def decide(self, grid: OccupancyGrid, frontiers: list[Frontier], robots: list[RobotState],
+               t_s: float) -> Decision:
+        raise NotImplementedError
+
+    # shared helpers ---------------------------------------------------------------------
+    def graph(self, grid: OccupancyGrid) -> GridGraph:
+        return GridGraph(grid, traversable_mask(grid, self.inflate_m))
+
+    @staticmethod
+    def robot_cell(graph: GridGraph, grid: OccupancyGrid, xy) -> tuple[int, int] | None:
+        ix, iy = grid.cell_of(*xy)
+        return graph.nearest_traversable(int(ix), int(iy))
+
+    def finished(self, grid: OccupancyGrid, reachable_frontier: bool) -> bool:
+        return grid.explored_fraction() >= self.explored_target or not reachable_frontier

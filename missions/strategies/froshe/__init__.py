@@ -1,0 +1,1 @@
+"""FroShe (Frontier Shepherding): each module of the paper as its own unit."""

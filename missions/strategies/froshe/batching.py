@@ -1,0 +1,49 @@
+"""Swarm batching: cluster V-hat into n_b batches with k-means (scikit-learn).
+
+k is chosen by the silhouette criterion over [n_b_min, n_b_max] (the k-selection review the
+paper cites); at least as many batches as robots when there are enough sheep, so every robot
+can get a batch of its own. Descriptor per batch: (weighted centroid v_b, total weight w_b).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.cluster import KMeans
+from sklearn.metrics import silhouette_score
+
+
+@dataclass(frozen=True)
+class Batch:
+    centroid: tuple[float, float]
+    weight: float
+    members: np.ndarray          # indices into V-hat
+
+
+def batch_swarm(V: np.ndarray, W: np.ndarray, n_robots: int, n_b_min: int, n_b_max: int,
+                seed: int = 0) -> list[Batch]:
+    n = len(V)
+    if n == 0:
+        return []
+    if n == 1:
+        return [Batch((float(V[0, 0]), float(V[0, 1])), float(W[0]), np.array([0]))]
+    lo = max(1, min(n, max(n_b_min, n_robots)))
+    hi = max(lo, min(n_b_max, n - 1))
+    best, best_score = None, -np.inf
+    if lo >= n:                                   # no more sheep than robots: one batch each
+        best, hi = np.arange(n), lo - 1
+    for k in range(lo, hi + 1):
+        km = KMeans(n_clusters=k, n_init=3, random_state=seed).fit(V, sample_weight=W)
+        if k == 1 or len(set(km.labels_)) < 2:
+            score = -1.0 if k > 1 else -0.5
+        else:
+            score = silhouette_score(V, km.labels_)
+        if score > best_score + 1e-9:
+            best, best_score = km.labels_, score
+    batches = []
+    for label in np.unique(best):
+        idx = np.flatnonzero(best == label)
+        w = W[idx]
+        c = (V[idx] * w[:, None]).sum(axis=0) / w.sum()
+        batches.append(Batch((float(c[0]), float(c[1])), float(w.sum()), idx))
+    return batches

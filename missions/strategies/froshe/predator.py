@@ -1,0 +1,67 @@
+"""Predator processor: collecting (Eq. 2) or herding (Eq. 3) the robot's batch.
+
+Compact iff every sheep of the batch is within d_t of its centre of mass C_m.
+Collecting: P_c = v_f + p_p L (C_m - v_f)/||C_m - v_f||, then on to C_m (v_f: furthest sheep).
+Herding:    P_d = C_m - p_p L (C_m - C_h)/||C_m - C_h||, then on to C_h (C_h: centroid of the
+heaviest of the two batches nearest C_m). Targets are snapped to reachable free cells.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+COLLECTING, HERDING = "collecting", "herding"
+
+
+def centre_of_mass(V: np.ndarray, W: np.ndarray) -> np.ndarray:
+    return (V * W[:, None]).sum(axis=0) / W.sum()
+
+
+def is_compact(V: np.ndarray, C_m: np.ndarray, d_t: float) -> bool:
+    return bool(np.all(np.linalg.norm(V - C_m, axis=1) <= d_t))
+
+
+def collecting_pose(v_f: np.ndarray, C_m: np.ndarray, p_p: float, L: float) -> np.ndarray:
+    d = C_m - v_f
+    n = np.linalg.norm(d)
+    return v_f.copy() if n < 1e-9 else v_f + p_p * L * d / n
+
+
+def herding_pose(C_m: np.ndarray, C_h: np.ndarray, p_p: float, L: float) -> np.ndarray:
+    d = C_m - C_h
+    n = np.linalg.norm(d)
+    return C_m.copy() if n < 1e-9 else C_m - p_p * L * d / n
+
+
+def adjacent_heaviest(C_m, batch_index: int, centroids: np.ndarray, weights: np.ndarray):
+    """Centroid of the heavier of the (up to) two batches nearest C_m, other than our own."""
+    others = [k for k in range(len(centroids)) if k != batch_index]
+    if not others:
+        return None
+    near = sorted(others, key=lambda k: (np.linalg.norm(centroids[k] - C_m), k))[:2]
+    k = max(near, key=lambda j: (weights[j], -j))
+    return centroids[k]
+
+
+@dataclass
+class PredatorPlan:
+    mode: str
+    waypoints: list                  # [first pose, final pose]
+    stage: int = 0
+
+    @property
+    def target(self):
+        return self.waypoints[min(self.stage, len(self.waypoints) - 1)]
+
+
+def plan(V: np.ndarray, W: np.ndarray, batch_index: int, centroids: np.ndarray,
+         weights: np.ndarray, p: dict, d_t: float) -> PredatorPlan:
+    C_m = centre_of_mass(V, W)
+    if not is_compact(V, C_m, d_t):
+        v_f = V[int(np.argmax(np.linalg.norm(V - C_m, axis=1)))]
+        return PredatorPlan(COLLECTING, [collecting_pose(v_f, C_m, p["p_p"], p["L"]), C_m])
+    C_h = adjacent_heaviest(C_m, batch_index, centroids, weights)
+    if C_h is None:
+        return PredatorPlan(HERDING, [C_m, C_m])
+    return PredatorPlan(HERDING, [herding_pose(C_m, C_h, p["p_p"], p["L"]), C_h])

@@ -1,0 +1,178 @@
+"""FroShe's modules against hand-computed cases, property tests, and the three strategies
+exploring a small forest with the scripted point-robot harness (unit tests only)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from froshe_flight.world import generate
+from missions.frontiers import extract_frontiers
+from missions.mapping import OccupancyGrid
+from missions.strategies import STRATEGY_NAMES, RobotState, make_strategy
+from missions.strategies.froshe.allocation import allocate, scores
+from missions.strategies.froshe.allocator import allocate_sheep, downsample, unknown_in_square
+from missions.strategies.froshe.batching import Batch, batch_swarm
+from missions.strategies.froshe.estimator import clustering_force, erroneous_force, predatory_force
+from missions.strategies.froshe.monitor import ExplorationRateMonitor
+from missions.strategies.froshe.params import load_params
+from missions.strategies.froshe.picture import render_swarm
+from missions.strategies.froshe.predator import (COLLECTING, HERDING, collecting_pose, herding_pose,
+                                                 is_compact, plan)
+from tests.point_robot import run
+
+P = load_params()
+SQUARE = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+
+
+def _grid_known_left_half():
+    g = OccupancyGrid(SQUARE, resolution_m=1.0, margin_m=0.0)
+    g.logodds[:, :5] = -1.0                                   # columns 0-4 (y < 5 m) known free
+    return g
+
+
+def test_sheep_weights_count_unknown_cells_in_the_f_res_square():
+    g = _grid_known_left_half()
+    w = unknown_in_square(g, np.array([[5.0, 5.0], [5.0, 2.0], [5.0, 8.0]]), 2.0)
+    # square [4, 6] x [4, 6]: cells x 4-6, y 4-6 inclusive; unknown columns 5 and 6 -> 3 x 2
+    assert w.tolist() == [6, 0, 9]
+
+
+def test_downsampling_keeps_sheep_at_least_f_res_apart():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0, 20, (500, 2))
+    kept = downsample(pts, 2.0)
+    d = np.linalg.norm(kept[:, None] - kept[None], axis=-1) + np.eye(len(kept)) * 99
+    assert d.min() >= 2.0
+    assert np.linalg.norm(pts[:, None] - kept[None], axis=-1).min(axis=1).max() < 2.0
+
+
+def test_each_force_on_hand_computed_cases():
+    V = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
+    f = clustering_force(V, 1.05)
+    # v_0: others' centroid (1, 1); away from it, magnitude 1.05 * 2/3
+    assert f[0] == pytest.approx(-1.05 * 2 / 3 * np.array([1, 1]) / math.sqrt(2))
+    R = np.array([[0.0, -2.0], [50.0, 50.0]])                  # second robot far beyond L
+    fp = predatory_force(V, R, 1.0, 10.0)
+    assert fp[0] == pytest.approx([0.0, 0.5])                 # 1 / 2 m, away from the robot
+    assert fp[2] == pytest.approx([0.0, 0.25])
+    fe = erroneous_force(100, 0.3, np.random.default_rng(1))
+    assert np.linalg.norm(fe, axis=1) == pytest.approx(np.full(100, 0.3))
+
+
+def test_eq1_scores_and_one_to_one_allocation():
+    batches = [Batch((0.0, 10.0), 50.0, np.array([0])), Batch((20.0, 0.0), 100.0, np.array([1])),
+               Batch((0.0, -5.0), 10.0, np.array([2]))]
+    s = scores((0.0, 0.0), batches, 1.0, 0.4, 100.0, 20.0)
+    assert s == pytest.approx([0.5 - 0.4 * 0.5, 1.0 - 0.4 * 1.0, 0.1 - 0.4 * 0.25])
+    p = dict(P, lambda_m=1.0, lambda_d=0.4, switch_margin=0.0)
+    out = allocate({0: (0.0, 0.0), 1: (19.0, 0.0)}, batches, p)
+    assert out == {1: 1, 0: 0}
+    # stability: robot 0 keeps batch 2 while it is within the switch margin of the best
+    sticky = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.65), {0: (0.0, -5.0)})
+    assert sticky == {0: 2}                                   # 0.0 + 0.65 beats 0.6
+    moved = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.55), {0: (0.0, -5.0)})
+    assert moved == {0: 1}                                    # 0.55 does not
+
+
+def test_eq2_eq3_and_the_compactness_rule():
+    Pc = collecting_pose(np.array([10.0, 0.0]), np.array([0.0, 0.0]), 0.5, 10.0)
+    assert Pc == pytest.approx([5.0, 0.0])                    # v_f + p_p L towards C_m
+    Pd = herding_pose(np.array([0.0, 0.0]), np.array([0.0, 20.0]), 0.5, 10.0)
+    assert Pd == pytest.approx([0.0, 5.0])                    # Eq. 3 as printed: p_p L from C_m towards C_h
+    V = np.array([[0.0, 0.0], [4.0, 0.0]])
+    W = np.array([1.0, 1.0])
+    assert is_compact(V, np.array([2.0, 0.0]), 2.0) and not is_compact(V, np.array([2.0, 0.0]), 1.9)
+    p = dict(P, p_p=0.5, L=10.0)
+    col = plan(V, W, 0, np.array([[2.0, 0.0], [2.0, 30.0]]), np.array([2.0, 5.0]), p, d_t=1.0)
+    assert col.mode == COLLECTING and col.waypoints[1] == pytest.approx([2.0, 0.0])
+    her = plan(V, W, 0, np.array([[2.0, 0.0], [2.0, 30.0]]), np.array([2.0, 5.0]), p, d_t=3.0)
+    assert her.mode == HERDING and her.waypoints[0] == pytest.approx([2.0, 5.0])
+    assert her.waypoints[1] == pytest.approx([2.0, 30.0])
+
+
+def test_monitor_switching_rule():
+    p = dict(P, fma_window=5, sma_window=20, d_t=6.0, d_t_step=1.0)
+    slowing = [0.05] * 20 + [0.01] * 5                        # FMA drops below SMA
+    m = ExplorationRateMonitor(p)
+    E = 0.0
+    for dE in slowing:
+        E += dE
+        m.update(E, [COLLECTING])
+    assert m.d_t > 6.0 and m.decisions[-1] == "raise"
+    m = ExplorationRateMonitor(p)
+    E = 0.0
+    for dE in slowing:
+        E += dE
+        m.update(E, [HERDING])
+    assert m.d_t < 6.0 and m.decisions[-1] == "lower"
+    m = ExplorationRateMonitor(p)
+    E = 0.0
+    for dE in [0.01] * 20 + [0.05] * 5:                       # speeding up: keep
+        E += dE
+        m.update(E, [COLLECTING])
+    assert m.d_t == 6.0 and m.decisions[-1] == "keep"
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 60), st.integers(1, 4), st.integers(0, 10 ** 6))
+def test_batches_partition_the_swarm_and_allocation_is_one_to_one(n, robots, seed):
+    rng = np.random.default_rng(seed)
+    V, W = rng.uniform(0, 40, (n, 2)), rng.uniform(1, 10, n)
+    batches = batch_swarm(V, W, robots, 1, 8, seed=0)
+    members = np.sort(np.concatenate([b.members for b in batches]))
+    assert np.array_equal(members, np.arange(n))
+    assert sum(b.weight for b in batches) == pytest.approx(W.sum())
+    out = allocate({i: tuple(rng.uniform(0, 40, 2)) for i in range(robots)}, batches, P)
+    assert len(set(out.values())) == len(out)
+    if len(batches) >= robots:
+        assert len(out) == robots
+    again = batch_swarm(V, W, robots, 1, 8, seed=0)
+    assert [b.centroid for b in again] == [b.centroid for b in batches]
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from(STRATEGY_NAMES), st.integers(1, 3), st.integers(0, 1000))
+def test_targets_are_finite_inside_and_on_known_free_space(name, n, seed):
+    world = generate("forest", 400, seed=seed % 7)
+    g = OccupancyGrid(world.area, 0.2)
+    from froshe_flight.lidar import Lidar, LidarConfig
+    lidar = Lidar(world, LidarConfig(noise_m=0.0))
+    robots = [RobotState(i, p) for i, p in enumerate(world.spawn_points(n))]
+    for r in robots:
+        g.insert_scan(*r.xy, 0.0, lidar.angles_rad, lidar.scan(*r.xy, 2.0, 0.0, noise=False), 10.0)
+    fr = extract_frontiers(g, 3)
+    d1 = make_strategy(name, n, seed=seed).decide(g, fr, robots, 0.0)
+    d2 = make_strategy(name, n, seed=seed).decide(g, fr, robots, 0.0)
+    assert d1.targets == d2.targets                            # same inputs and seed, same output
+    from matplotlib.path import Path as PolygonPath
+    for t in d1.targets.values():
+        if t is None:
+            continue
+        assert all(math.isfinite(c) for c in t)
+        assert PolygonPath(world.area).contains_point(t)
+        ix, iy = g.cell_of(*t)
+        assert g.free[int(ix), int(iy)]
+
+
+@pytest.mark.parametrize("name", STRATEGY_NAMES)
+@pytest.mark.parametrize("n", [1, 3])
+def test_each_strategy_covers_a_small_forest(name, n):
+    cov, decisions, _, _ = run(generate("forest", 400, seed=1), make_strategy(name, n, seed=0), n)
+    assert cov >= 0.99
+    assert decisions[-1].done
+
+
+def test_froshe_sends_three_robots_to_different_batches(tmp_path):
+    world = generate("forest", 1600, seed=2)
+    strategy = make_strategy("froshe", 3, seed=0)
+    cov, decisions, grid, pos = run(world, strategy, 3, max_steps=12)
+    multi = [d for d in decisions if len(d.debug.get("assignment", {})) == 3]
+    assert multi, "never had three batches to share"
+    for d in multi:
+        assert len(set(d.debug["assignment"].values())) == 3
+    render_swarm(grid, multi[-1].debug, pos, tmp_path / "swarm.png")
+    assert (tmp_path / "swarm.png").stat().st_size > 10_000
