@@ -14,7 +14,7 @@ from missions.frontiers import extract_frontiers
 from missions.mapping import OccupancyGrid
 from missions.strategies import STRATEGY_NAMES, RobotState, make_strategy
 from missions.strategies.froshe.allocation import allocate, scores
-from missions.strategies.froshe.allocator import allocate_sheep, downsample, unknown_in_square
+from missions.strategies.froshe.allocator import downsample, unknown_in_square
 from missions.strategies.froshe.batching import Batch, batch_swarm
 from missions.strategies.froshe.estimator import clustering_force, erroneous_force, predatory_force
 from missions.strategies.froshe.monitor import ExplorationRateMonitor
