@@ -199,8 +199,9 @@ class MapBuilder:
     """Feeds one vehicle's MAVLink stream into a grid; counts what it had to drop."""
 
     def __init__(self, grid: OccupancyGrid, band_m: tuple[float, float] = (1.0, 4.0),
-                 ground_down_m: float = 0.0):
+                 ground_down_m: float = 0.0, offset_xy: tuple[float, float] = (0.0, 0.0)):
         self.grid = grid
+        self.offset = offset_xy                   # vehicle local frame -> map frame
         self.band = band_m
         self.ground_down_m = ground_down_m       # local z of the ground (home)
         self.poses = PoseHistory()
@@ -238,7 +239,7 @@ class MapBuilder:
             self.dropped_band += 1
             return
         angles, ranges, max_range = ranges_from_messages(parts)
-        self.grid.insert_scan(x, y, yaw, angles, ranges, max_range)
+        self.grid.insert_scan(x + self.offset[0], y + self.offset[1], yaw, angles, ranges, max_range)
         self.inserted += 1
 
 

@@ -1,0 +1,94 @@
+"""Fleet coordination: one shared map from every vehicle's scans, frontiers, and the strategy's
+one-to-one batch allocation turned into a target per vehicle.
+
+Map updates travel as compact deltas (`OccupancyGrid.take_delta`) into a per-vehicle copy, so
+the coordinator holds what a ground station would receive over a radio; M is their merge.
+A vehicle whose link falls silent drops out of the allocation (its batch goes to the others);
+its own PX4 failsafe looks after it.
+"""
+from __future__ import annotations
+
+import math
+
+from missions.frontiers import extract_frontiers
+from missions.mapping import merge
+from missions.runner import State
+from missions.strategies import RobotState
+
+LINK_LOST_S = 3.0
+
+
+class Coordinator:
+    def __init__(self, missions, strategy, r_f_hz: float = 1.0, explored_target: float = 0.99,
+                 log=print):
+        self.missions = missions
+        self.strategy = strategy
+        self.period = 1.0 / r_f_hz
+        self.target = explored_target
+        self.log = log
+        self.copies = [m.grid.like() for m in missions]
+        self.shared = self.copies[0].like()
+        self.frontiers = []
+        self.decision = None
+        self.coverage_curve: list[tuple[float, float]] = []
+        self.done_at: float | None = None
+        self.started_at: float | None = None
+        self._next = 0.0
+        self.delta_bytes = 0
+        self.mode_time = [dict() for _ in missions]
+        self.lost: set[int] = set()
+
+    def alive(self, i: int, now: float) -> bool:
+        return now - self.missions[i].last_heard_s < LINK_LOST_S
+
+    def step(self, now: float) -> None:
+        if now + 1e-9 < self._next:
+            return
+        self._next = now + self.period
+        for i, m in enumerate(self.missions):
+            delta = m.grid.take_delta()
+            self.delta_bytes += delta.nbytes
+            self.copies[i].apply_delta(delta)
+        self.shared = merge(*self.copies)
+        for m in self.missions:
+            m.shared = self.shared
+        exploring = [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
+        for i, m in enumerate(self.missions):
+            if not self.alive(i, now) and i not in self.lost and m.state != State.DONE:
+                self.lost.add(i)
+                self.log(f"[gs] {now:8.2f} s  vehicle {i} link lost; re-allocating its batch")
+        robots = [RobotState(i, self.missions[i].position_map) for i in exploring
+                  if self.alive(i, now) and self.missions[i].position_map is not None]
+        E = self.shared.explored_fraction()
+        if exploring and self.started_at is None:
+            self.started_at = now
+        if self.started_at is not None:
+            self.coverage_curve.append((round(now, 2), round(E, 4)))
+        if not robots:
+            return
+        self.frontiers = extract_frontiers(self.shared, min_cells=3)
+        d = self.strategy.decide(self.shared, self.frontiers, robots, now)
+        self.decision = d
+        for i, mode in d.debug.get("modes", {}).items():
+            self.mode_time[i][mode] = self.mode_time[i].get(mode, 0.0) + self.period
+        if (d.done or E >= self.target) and self.done_at is None:
+            self.done_at = now
+            self.log(f"[gs] {now:8.2f} s  exploration complete: E = {100 * E:.1f} %")
+        for i in exploring:
+            m = self.missions[i]
+            if self.done_at is not None:
+                m.finish_requested = True
+            else:
+                m.assign(d.targets.get(i))
+
+    def abort_all(self) -> None:
+        for m in self.missions:
+            m.abort_requested = True
+
+    def eta_s(self, now: float) -> float:
+        """Time to completion extrapolated from the last 30 s of the coverage curve."""
+        c = [x for x in self.coverage_curve if x[0] >= now - 30.0]
+        if len(c) < 2 or c[-1][1] <= c[0][1]:
+            return math.inf
+        rate = (c[-1][1] - c[0][1]) / (c[-1][0] - c[0][0])
+        return max(0.0, (self.target - c[-1][1]) / rate)

@@ -1,0 +1,179 @@
+"""`froshe explore`: vehicles, emulated autopilots, missions and the ground station in one
+process, in lockstep, MAVLink travelling as encoded bytes through in-memory links.
+
+This module is the harness, the composition root: the one place that sees both sides. It
+builds the simulated fleet (froshe_flight), connects one mission per vehicle over MAVLink,
+and measures simulation-only truth (collisions, true coverage) that no strategy ever sees.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.path import Path as PolygonPath
+
+from froshe_flight.frames import GeoOrigin
+from froshe_flight.mavlink.link import LinkKind
+from froshe_flight.mavlink.transport import MemoryTransport
+from froshe_flight.sitl import build_world_fleet
+from froshe_flight.world import resolve
+from ground_station.coordinator import Coordinator
+from ground_station.report import plot_coverage, summary_table, write_json_atomic
+from missions.guard import inflate_polygon
+from missions.link import LockstepLink
+from missions.map_picture import render_map
+from missions.mapping import truth_coverage, truth_reachable_free
+from missions.runner import Mission, MissionConfig, State
+from missions.strategies import make_strategy
+
+ENVIRONMENT_LIMITS = {                     # paper, RESULTS/Setup: (v, a) horizontal; vertical
+    "forest": dict(v_max_m_s=1.0, a_max_m_s2=1.0, v_z_m_s=1.0, obstacles=True),
+    "grass": dict(v_max_m_s=4.0, a_max_m_s2=2.0, v_z_m_s=2.0, obstacles=False),
+}
+VEHICLE_RADIUS_M = 0.35                    # X500 rotor tips: 0.246 m arm + 0.127 m propeller
+
+
+@dataclass
+class ExploreOptions:
+    world: str = "forest"
+    area_m2: float = 1600
+    vehicles: int = 3
+    strategy: str = "froshe"
+    seed: int = 0
+    out: Path = Path("out/explore")
+    tlogs: bool = False
+    time_cap_s: float = 3600.0
+    explored_target: float = 0.99
+    altitude_m: float = 2.0
+    progress: bool = True
+    cut_link_of: int | None = None          # test hook: vehicle whose link dies ...
+    cut_link_at_s: float = 0.0              # ... at this simulated time
+    abort_at_s: float | None = None         # operator abort at this simulated time
+
+
+def _limits(world_spec: str, world) -> dict:
+    if world_spec in ENVIRONMENT_LIMITS:
+        return ENVIRONMENT_LIMITS[world_spec]
+    return ENVIRONMENT_LIMITS["forest" if len(world.trees) or world.obstacles else "grass"]
+
+
+def run_explore(opt: ExploreOptions, log=print) -> dict:
+    world = resolve(opt.world, opt.area_m2, opt.seed)
+    fleet = build_world_fleet(world, opt.vehicles, seed=opt.seed)
+    clock = fleet.clock
+    origin = GeoOrigin(*world.home)
+    area_latlon = np.array([origin.to_geodetic(x, y, 0.0)[:2] for x, y in world.area])
+    cfg = MissionConfig(altitude_m=opt.altitude_m, **_limits(opt.world, world))
+    out = Path(opt.out)
+    out.mkdir(parents=True, exist_ok=True)
+    missions, cut = [], {}
+    for i, ap in enumerate(fleet.autopilots):
+        ours, theirs = MemoryTransport.pair()
+        ap.add_link(theirs, LinkKind.ONBOARD, "mission")
+        link = LockstepLink(ours, clock, f"mission{i}")
+        if opt.tlogs:
+            link.start_tlog(out / f"vehicle{i}.tlog")
+        missions.append(Mission(i, link, area_latlon, origin, cfg, log=log if opt.progress else (lambda s: None)))
+        cut[i] = ours
+    strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed, explored_target=opt.explored_target)
+    gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
+                     log=log if opt.progress else (lambda s: None))
+    trees = world.tree_index()
+    fence = inflate_polygon(world.area, cfg.fence_margin_m)
+    fence_path = PolygonPath(fence)
+    truth = {"min_clearance": math.inf, "collisions": 0, "alt_exc": 0, "fence_exc": 0.0}
+    tracks = [[] for _ in missions]
+    mission_div = clock.divider(50, "mission rate")
+    truth_div = clock.divider(10, "truth sampling")
+    wall0 = time.perf_counter()
+    next_print = 0.0
+    aborted = False
+    while True:
+        fleet.sim.step()
+        t = clock.time_s
+        if clock.tick % mission_div == 0:
+            if opt.cut_link_of is not None and t >= opt.cut_link_at_s:
+                cut[opt.cut_link_of].send = lambda data: None          # the radio goes quiet ...
+                cut[opt.cut_link_of].receive = lambda: []              # ... both ways
+            for m in missions:
+                m.step()
+            gs.step(t)
+            if opt.abort_at_s is not None and t >= opt.abort_at_s and not aborted:
+                log(f"[gs] {t:8.2f} s  operator abort")
+                gs.abort_all()
+                aborted = True
+        if clock.tick % truth_div == 0:
+            _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, tracks, cfg)
+        if all(m.state == State.DONE for m in missions):
+            break
+        if t >= opt.time_cap_s and not aborted:
+            log(f"[gs] {t:8.2f} s  time cap reached")
+            gs.abort_all()
+            aborted = True
+        if t >= opt.time_cap_s + 300:
+            break
+        if opt.progress and t >= next_print:
+            next_print = t + 30.0
+            rtf = t / max(time.perf_counter() - wall0, 1e-9)
+            log(f"[gs] sim {t:7.1f} s | explored {100 * gs.shared.explored_fraction():5.1f} % | "
+                f"ETA {gs.eta_s(t):6.0f} s | {rtf:5.1f} x real time | "
+                + " ".join(f"v{m.vehicle}:{m.state.value}" for m in missions))
+    wall = time.perf_counter() - wall0
+    reachable = truth_reachable_free(gs.shared, world.trees, world.start)
+    record = {
+        "world": world.name, "strategy": opt.strategy, "vehicles": [], "seed": opt.seed,
+        "fleet": {"exploration_time_s": None if gs.done_at is None or gs.started_at is None
+                  else round(gs.done_at - gs.started_at, 2),
+                  "explored_fraction": round(gs.shared.explored_fraction(), 4),
+                  "sim_time_s": round(clock.time_s, 2), "wall_time_s": round(wall, 2),
+                  "real_time_factor": round(clock.time_s / wall, 1),
+                  "coverage_curve": gs.coverage_curve, "map_delta_bytes": gs.delta_bytes,
+                  "links_lost": sorted(gs.lost), "aborted": aborted},
+        "truth": {"coverage_reachable": round(truth_coverage(gs.shared, reachable), 4),
+                  "min_trunk_clearance_m": round(truth["min_clearance"], 3),
+                  "collisions": truth["collisions"], "altitude_excursions": truth["alt_exc"],
+                  "max_fence_excursion_m": round(truth["fence_exc"], 3)},
+    }
+    for i, m in enumerate(missions):
+        r = m.finalize_record()
+        ap = fleet.autopilots[i]
+        record["vehicles"].append({
+            "vehicle": i, "path_length_m": round(r.path_length_m, 2),
+            "mode_time_s": {k: round(v, 1) for k, v in gs.mode_time[i].items()},
+            "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
+            "final_state": m.state.value, "armed_at_end": ap.commander.armed,
+            "landed_at_end": ap.vehicle.dyn.height_agl_m() < 0.3})
+    write_json_atomic(out / "record.json", record)
+    render_map(gs.shared, out / "map.png", trees=world.trees, tracks=tracks,
+               vehicles=[m.position_map for m in missions if m.position_map],
+               frontiers=gs.frontiers, title=f"{world.name} - {opt.strategy} - {opt.vehicles} UAV")
+    plot_coverage(gs.coverage_curve, out / "coverage.png")
+    fleet.close()
+    for m in missions:
+        m.link.close()
+    (out / "summary.txt").write_text(summary_table(record) + "\n")
+    return record
+
+
+def _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, tracks, cfg) -> None:
+    for i, ap in enumerate(fleet.autopilots):
+        n, e, d = ap._world_origin.to_ned(*ap.vehicle.dyn.geodetic_rad())
+        h = -d
+        if h < 0.3:
+            continue                                    # on the ground
+        tracks[i].append((n, e))
+        if trees is not None:
+            dist, k = trees.query((n, e))
+            clearance = dist - world.trees[k, 2]
+            truth["min_clearance"] = min(truth["min_clearance"], clearance)
+            if clearance < VEHICLE_RADIUS_M and h < world.tree_height_m:
+                truth["collisions"] += 1
+        if missions[i].state == State.EXPLORE and not cfg.band_m[0] - 0.05 <= h <= cfg.band_m[1] + 0.05:
+            truth["alt_exc"] += 1
+        if not fence_path.contains_point((n, e)):
+            from missions.guard import nearest_point_on_polygon
+            q = nearest_point_on_polygon(fence, np.array([n, e]))
+            truth["fence_exc"] = max(truth["fence_exc"], float(np.hypot(n - q[0], e - q[1])))

@@ -1,0 +1,146 @@
+"""The mission's MAVLink link to one vehicle (pymavlink), on sim time in lockstep or wall time.
+
+`LockstepLink` rides an in-memory transport and reads time from the simulation clock (the
+harness steps the world); `RealtimeLink` opens any pymavlink/MAVSDK connection string and
+reads the wall clock. Both give the mission the same non-blocking calls: `send`, `poll`,
+`now_s`, and `CommandSender` for COMMAND_LONG with ACK matching and PX4/MAVSDK-style retries
+(0.5 s timeout, 3 retries) that never block the loop.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from froshe_flight.mavlink.link import LinkKind, MavlinkLink
+
+GCS_SYSID, GCS_COMPID = 245, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+def normalise_url(url: str) -> tuple[str, int | None]:
+    """MAVSDK or pymavlink spelling -> (pymavlink device, baud or None)."""
+    if "://" in url:
+        scheme, rest = url.split("://", 1)
+        if scheme == "serial":
+            dev, _, baud = rest.rpartition(":")
+            return (dev, int(baud)) if baud.isdigit() and dev else (rest, 57600)
+        mapping = {"udpin": "udpin", "udpout": "udpout", "udp": "udpin", "tcpin": "tcpin",
+                   "tcpout": "tcp", "tcp": "tcp"}
+        if scheme not in mapping:
+            raise ValueError(f"unsupported connection scheme {scheme!r} in {url!r}")
+        host, _, port = rest.rpartition(":")
+        return f"{mapping[scheme]}:{host or '0.0.0.0'}:{port}", None
+    if url.startswith("serial:"):
+        dev, _, baud = url[len("serial:"):].rpartition(":")
+        return (dev, int(baud)) if baud.isdigit() and dev else (url[len("serial:"):], 57600)
+    if url.split(":", 1)[0] in ("udpin", "udpout", "udp", "tcp", "tcpin", "udpbcast"):
+        return url, None
+    return url, 57600                                    # a bare device path
+
+
+class LockstepLink:
+    def __init__(self, transport, clock, name: str = "vehicle"):
+        self.clock = clock
+        self.link = MavlinkLink(transport, LinkKind.ONBOARD, GCS_SYSID, GCS_COMPID, clock, name)
+        self.mav = self.link.mav
+        self.target_system = 1
+
+    def now_s(self) -> float:
+        return self.clock.time_s
+
+    def send(self, msg) -> None:
+        self.link.send(msg)
+
+    def poll(self) -> list:
+        return self.link.receive()
+
+    def start_tlog(self, path) -> None:
+        self.link.start_tlog(path)
+
+    def close(self) -> None:
+        self.link.close()
+
+
+class RealtimeLink:
+    def __init__(self, url: str, name: str = "vehicle"):
+        device, baud = normalise_url(url)
+        kw = {"baud": baud} if baud else {}
+        self.conn = mavutil.mavlink_connection(device, source_system=GCS_SYSID,
+                                               source_component=GCS_COMPID, dialect="common", **kw)
+        self.mav = self.conn.mav
+        self.target_system = 1
+        self.name = name
+
+    def now_s(self) -> float:
+        return time.monotonic()
+
+    def send(self, msg) -> None:
+        self.conn.mav.send(msg)
+
+    def poll(self) -> list:
+        out = []
+        while (m := self.conn.recv_match(blocking=False)) is not None:
+            if m.get_type() != "BAD_DATA":
+                out.append(m)
+        return out
+
+    def start_tlog(self, path) -> None:
+        self.conn.setup_logfile_raw(str(path)) if hasattr(self.conn, "setup_logfile_raw") else None
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+@dataclass
+class PendingCommand:
+    command: int
+    params: tuple
+    sent_at: float
+    retries: int = 0
+    result: int | None = None
+
+
+class CommandSender:
+    """COMMAND_LONG with ACK matching and retries; poll `result(cmd)` from the state machine."""
+    TIMEOUT_S, RETRIES = 0.5, 3
+
+    def __init__(self, link):
+        self.link = link
+        self.pending: dict[int, PendingCommand] = {}
+        self.results: dict[int, int] = {}
+
+    def send(self, command: int, *params: float) -> None:
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        self.results.pop(command, None)
+        self.pending[command] = PendingCommand(command, p, self.link.now_s())
+        self._emit(self.pending[command])
+
+    def _emit(self, pc: PendingCommand) -> None:
+        self.link.send(mavlink.MAVLink_command_long_message(
+            self.link.target_system, 1, pc.command, pc.retries, *pc.params))
+
+    def handle(self, msg) -> None:
+        if msg.get_type() == "COMMAND_ACK" and msg.command in self.pending:
+            if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                self.pending[msg.command].sent_at = self.link.now_s() + 2.5
+                return
+            self.results[msg.command] = msg.result
+            del self.pending[msg.command]
+
+    def tick(self) -> None:
+        now = self.link.now_s()
+        for cmd, pc in list(self.pending.items()):
+            if now - pc.sent_at >= self.TIMEOUT_S:
+                if pc.retries >= self.RETRIES:
+                    self.results[cmd] = -1                  # timed out
+                    del self.pending[cmd]
+                else:
+                    pc.retries += 1
+                    pc.sent_at = now
+                    self._emit(pc)
+
+    def result(self, command: int) -> int | None:
+        """None while waiting; MAV_RESULT, or -1 after the last retry timed out."""
+        return self.results.get(command)

@@ -1,0 +1,143 @@
+"""Collision-free paths on the inflated occupancy grid and a smooth trajectory along them.
+
+Planning runs on a coarsened copy of the map (cells `plan_res_m`): a coarse cell is blocked
+if any fine cell is occupied (after inflation by the vehicle radius + margin) and free only
+where the fine map knows it free; unknown space is avoided, allowed at a higher cost only
+when no known-free path exists. Paths are shortened by line-of-sight and followed by a carrot
+moving at the environment's speed and acceleration limits.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from missions.gridgraph import GridGraph
+from missions.mapping import OccupancyGrid
+
+
+def coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
+    """(blocked, known_free) on the coarse planning grid."""
+    k = max(1, int(round(plan_res_m / grid.res)))
+    occ = grid.occupied
+    r = int(math.ceil(inflate_m / grid.res))
+    if r > 0 and occ.any():
+        yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) <= r * r)
+    nx, ny = grid.shape[0] // k, grid.shape[1] // k
+    o = occ[:nx * k, :ny * k].reshape(nx, k, ny, k).any(axis=(1, 3))
+    f = grid.free[:nx * k, :ny * k].reshape(nx, k, ny, k).all(axis=(1, 3))
+    return o, f & ~o, k
+
+
+class _CoarseGrid:
+    """Enough of OccupancyGrid's geometry for GridGraph on the coarse planning cells."""
+
+    def __init__(self, grid: OccupancyGrid, k: int, known: np.ndarray):
+        self.res = grid.res * k
+        self.origin = grid.origin
+        self.known = known
+        self.shape = known.shape
+
+    def cell_of(self, x, y):
+        return (np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int),
+                np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int))
+
+    def centre_of(self, ix, iy):
+        return (self.origin[0] + (np.asarray(ix) + 0.5) * self.res,
+                self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
+
+
+class PathPlanner:
+    def __init__(self, plan_res_m: float = 0.4, inflate_m: float = 0.6, unknown_cost: float = 4.0):
+        self.plan_res = plan_res_m
+        self.inflate = inflate_m
+        self.unknown_cost = unknown_cost
+
+    def plan(self, grid: OccupancyGrid, start_xy, goal_xy) -> list[tuple[float, float]] | None:
+        blocked, known_free, k = coarse_masks(grid, self.plan_res, self.inflate)
+        cg = _CoarseGrid(grid, k, known_free)
+        for allow_unknown in (False, True):
+            mask = known_free if not allow_unknown else ~blocked
+            graph = GridGraph(cg, mask, self.unknown_cost)
+            s = graph.nearest_traversable(*map(int, cg.cell_of(*start_xy)))
+            g = graph.nearest_traversable(*map(int, cg.cell_of(*goal_xy)))
+            if s is None or g is None:
+                continue
+            _, pred = graph.distances([s], with_predecessors=True)
+            cells = graph.path(pred[0], g)
+            if len(cells) >= 2 or s == g:
+                pts = [tuple(map(float, cg.centre_of(*c))) for c in cells] or [tuple(map(float, cg.centre_of(*s)))]
+                pts[0] = tuple(start_xy)
+                return shortcut(pts, mask, cg)
+        return None
+
+
+def _free_line(a, b, mask, cg) -> bool:
+    n = int(math.ceil(math.dist(a, b) / (cg.res * 0.5))) + 1
+    xs, ys = np.linspace(a[0], b[0], n), np.linspace(a[1], b[1], n)
+    ix, iy = cg.cell_of(xs, ys)
+    inside = (ix >= 0) & (iy >= 0) & (ix < mask.shape[0]) & (iy < mask.shape[1])
+    return bool(inside.all() and mask[ix, iy].all())
+
+
+def shortcut(pts, mask, cg):
+    """Drop waypoints the vehicle can skip in a straight traversable line."""
+    if len(pts) <= 2:
+        return pts
+    out, i = [pts[0]], 0
+    while i < len(pts) - 1:
+        j = len(pts) - 1
+        while j > i + 1 and not _free_line(pts[i], pts[j], mask, cg):
+            j -= 1
+        out.append(pts[j])
+        i = j
+    return out
+
+
+class TrajectoryFollower:
+    """A carrot along a polyline: speed ramps at a_max, stops at the end (v^2 = 2 a d)."""
+
+    def __init__(self, v_max: float, a_max: float):
+        self.v_max, self.a_max = v_max, a_max
+        self.path: list[tuple[float, float]] = []
+        self.s = 0.0
+        self.v = 0.0
+        self.length = 0.0
+
+    def set_path(self, path, keep_speed: bool = True) -> None:
+        self.path = [tuple(p) for p in path]
+        seg = [math.dist(a, b) for a, b in zip(self.path, self.path[1:])]
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)]) if seg else np.array([0.0])
+        self.length = float(self.cum[-1])
+        self.s = 0.0
+        if not keep_speed:
+            self.v = 0.0
+
+    def point(self, s: float):
+        if len(self.path) == 1 or self.length == 0:
+            return self.path[0], (0.0, 0.0)
+        k = int(np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.path) - 2))
+        a, b = np.array(self.path[k]), np.array(self.path[k + 1])
+        seg = max(self.cum[k + 1] - self.cum[k], 1e-9)
+        u = (b - a) / seg
+        p = a + u * min(max(s - self.cum[k], 0.0), seg)
+        return (float(p[0]), float(p[1])), (float(u[0]), float(u[1]))
+
+    def step(self, dt: float):
+        """Advance; returns ((x, y), (vx, vy)) of the carrot."""
+        remaining = self.length - self.s
+        v_stop = math.sqrt(max(0.0, 2.0 * self.a_max * remaining))
+        target_v = min(self.v_max, v_stop)
+        if self.v < target_v:
+            self.v = min(target_v, self.v + self.a_max * dt)
+        else:
+            self.v = max(target_v, self.v - self.a_max * dt)
+        self.s = min(self.length, self.s + self.v * dt)
+        p, u = self.point(self.s)
+        return p, (u[0] * self.v, u[1] * self.v)
+
+    @property
+    def finished(self) -> bool:
+        return self.s >= self.length - 1e-6

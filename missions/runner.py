@@ -1,0 +1,359 @@
+"""The offboard exploration mission of one vehicle, as a state machine over MAVLink.
+
+connect -> wait for health and home -> configure (RTL altitudes, stream rates) -> upload the
+fence (PX4 fence, second safety layer) -> arm -> take off -> stream setpoints, then OFFBOARD
+-> explore (targets from the coordinator, planned paths, guarded setpoints at 20 Hz) ->
+return along a planned path -> land -> disarmed. Abort at any point: RTL where the way home
+is clear of obstacles, else land in place. Every transition is logged with its time.
+Everything the mission knows of the vehicle arrives as MAVLink messages.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as M
+
+from froshe_flight.frames import GeoOrigin
+from missions.guard import SetpointGuard, inflate_polygon
+from missions.link import CommandSender
+from missions.mapping import MapBuilder, OccupancyGrid
+from missions.planner import PathPlanner, TrajectoryFollower
+
+OFFBOARD_MODE = 6 << 16
+HOLD_MODE = (4 << 16) | (3 << 24)
+SETPOINT_HZ = 20.0
+
+
+class State(enum.Enum):
+    CONNECT = "connect"
+    WAIT_HEALTH = "wait_health"
+    UPLOAD_FENCE = "upload_fence"
+    ARM = "arm"
+    TAKEOFF = "takeoff"
+    PRESTREAM = "prestream"
+    OFFBOARD = "offboard"
+    EXPLORE = "explore"
+    RETURN = "return"
+    LAND = "land"
+    DONE = "done"
+    ABORT = "abort"
+
+
+@dataclass
+class MissionConfig:
+    altitude_m: float = 2.0
+    band_m: tuple[float, float] = (1.0, 4.0)
+    v_max_m_s: float = 1.0                  # forest (paper): 1 m/s, 1 m/s^2; grass: 4, 2
+    a_max_m_s2: float = 1.0
+    v_z_m_s: float = 1.0
+    fence_margin_m: float = 2.0
+    obstacles: bool = True                  # forest: RTL (straight line) is unsafe
+    replan_s: float = 2.0
+
+
+@dataclass
+class MissionRecord:
+    vehicle: int
+    transitions: list = field(default_factory=list)
+    path_length_m: float = 0.0
+    mode_time_s: dict = field(default_factory=dict)
+    setpoints: dict = field(default_factory=dict)
+    scans: dict = field(default_factory=dict)
+
+
+class Mission:
+    def __init__(self, vehicle: int, link, area_latlon: np.ndarray, map_origin: GeoOrigin,
+                 config: MissionConfig = MissionConfig(), log=print, resolution_m: float = 0.2):
+        self.vehicle, self.link, self.cfg, self.log = vehicle, link, config, log
+        self.area_latlon = np.asarray(area_latlon, dtype=float)
+        self.map_origin = map_origin
+        self.area_xy = np.array([map_origin.to_ned(math.radians(a), math.radians(b), map_origin.alt_m)[:2]
+                                 for a, b in self.area_latlon])
+        self.grid = OccupancyGrid(self.area_xy, resolution_m)     # built from our own scans
+        self.shared: OccupancyGrid | None = None                   # the fleet's map M, for planning
+        self.cmd = CommandSender(link)
+        self.planner = PathPlanner()
+        self.follower = TrajectoryFollower(config.v_max_m_s, config.a_max_m_s2)
+        self.state = State.CONNECT
+        self.record = MissionRecord(vehicle)
+        self.builder: MapBuilder | None = None
+        self.guard: SetpointGuard | None = None
+        self.offset = (0.0, 0.0)              # vehicle local -> map frame
+        self.pos = None                       # local NED
+        self.yaw = 0.0
+        self.home = None                      # (lat, lon, alt, local z)
+        self.origin_seen = self.armable = False
+        self.custom_mode, self.armed = None, False
+        self.target: tuple[float, float] | None = None
+        self.mode_label = "-"
+        self.last_heard_s = -math.inf
+        self._t_state = link.now_s()
+        self._next_sp = 0.0
+        self._last_plan = -math.inf
+        self._fence_items: list | None = None
+        self._fence_sent = False
+        self._prev_pos = None
+        self.battery = None
+        self.abort_requested = False
+        self.finish_requested = False
+
+    # --- bookkeeping ---------------------------------------------------------------------
+    def _go(self, state: State, why: str = "") -> None:
+        now = self.link.now_s()
+        self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  {self.state.value} -> {state.value}"
+                 + (f" ({why})" if why else ""))
+        self.record.transitions.append((round(now, 3), self.state.value, state.value, why))
+        self.state, self._t_state = state, now
+
+    def in_state_s(self) -> float:
+        return self.link.now_s() - self._t_state
+
+    @property
+    def position_map(self):
+        """Vehicle position in the map (fleet) frame, from its own MAVLink telemetry."""
+        if self.pos is None:
+            return None
+        return (self.pos[0] + self.offset[0], self.pos[1] + self.offset[1])
+
+    @property
+    def height_m(self) -> float:
+        return (self.home[3] - self.pos[2]) if (self.home and self.pos) else 0.0
+
+    # --- incoming ------------------------------------------------------------------------
+    def _handle(self, m) -> None:
+        t = m.get_type()
+        if m.get_srcSystem() != self.link.target_system:
+            return
+        self.last_heard_s = self.link.now_s()
+        self.cmd.handle(m)
+        if t == "HEARTBEAT" and m.get_srcComponent() == 1:
+            self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif t == "LOCAL_POSITION_NED":
+            p = (m.x, m.y, m.z)
+            if self._prev_pos is not None and self.armed:
+                self.record.path_length_m += math.dist(p, self._prev_pos)
+            self._prev_pos = self.pos = p
+        elif t == "ATTITUDE":
+            self.yaw = m.yaw
+        elif t == "SYS_STATUS":
+            self.armable = bool(m.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
+            self.battery = m.battery_remaining
+        elif t == "GPS_GLOBAL_ORIGIN" and not self.origin_seen:
+            o = GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
+            n, e, _ = self.map_origin.to_ned(math.radians(o.lat_deg), math.radians(o.lon_deg), o.alt_m)
+            self.offset, self.ekf_origin, self.origin_seen = (n, e), o, True
+        elif t == "HOME_POSITION":
+            self.home = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3, m.z)
+        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and self._fence_items is not None:
+            if m.seq < len(self._fence_items):
+                self.link.send(self._fence_items[m.seq])
+        elif t == "MISSION_ACK" and self.state == State.UPLOAD_FENCE:
+            ok = m.type == M.MAV_MISSION_ACCEPTED
+            self._go(State.ARM, "fence accepted" if ok else f"fence refused ({m.type}), continuing")
+        if self.builder is not None:
+            self.builder.handle(m)
+
+    # --- the step ----------------------------------------------------------------------
+    def step(self) -> None:
+        for m in self.link.poll():
+            self._handle(m)
+        self.cmd.tick()
+        now = self.link.now_s()
+        if self.abort_requested and self.state not in (State.ABORT, State.DONE, State.LAND):
+            self._abort()
+        handler = getattr(self, f"_s_{self.state.value}")
+        handler(now)
+
+    def _s_connect(self, now):
+        if self.custom_mode is not None:
+            self._go(State.WAIT_HEALTH, "heartbeat")
+
+    def _s_wait_health(self, now):
+        if self.armable and self.home and self.origin_seen and self.pos is not None:
+            self._configure()
+            self._go(State.UPLOAD_FENCE, f"home {self.home[0]:.6f}, {self.home[1]:.6f}")
+
+    def _configure(self) -> None:
+        cfg, send = self.cfg, self.link.send
+        ts = self.link.target_system
+        for name, value in (("RTL_RETURN_ALT", cfg.altitude_m), ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m)),
+                            ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s)), ("COM_OBL_RC_ACT", 4)):
+            if name == "COM_OBL_RC_ACT":
+                import struct
+                v = struct.unpack("<f", struct.pack("<i", value))[0]
+                send(M.MAVLink_param_set_message(ts, 1, name.encode(), v, M.MAV_PARAM_TYPE_INT32))
+            else:
+                send(M.MAVLink_param_set_message(ts, 1, name.encode(), float(value), M.MAV_PARAM_TYPE_REAL32))
+        # only what the mission uses, at the rates it needs (the rest is bandwidth and CPU)
+        for msg_id, hz in ((M.MAVLINK_MSG_ID_ATTITUDE, 20), (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20),
+                           (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 0), (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 2),
+                           (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 0), (M.MAVLINK_MSG_ID_VFR_HUD, 1),
+                           (M.MAVLINK_MSG_ID_ALTITUDE, 0), (M.MAVLINK_MSG_ID_GPS_RAW_INT, 1),
+                           (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 0)):
+            send(M.MAVLink_command_long_message(ts, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
+                                                1e6 / hz if hz else -1, 0, 0, 0, 0, 0))
+        self.builder = MapBuilder(self.grid, self.cfg.band_m, self.home[3], self.offset)
+        fence_xy = inflate_polygon(self.area_xy, self.cfg.fence_margin_m)
+        local = fence_xy - np.asarray(self.offset)
+        self.guard = SetpointGuard(local, self.home[3], cfg.band_m, cfg.v_max_m_s, cfg.v_z_m_s, SETPOINT_HZ)
+
+    def _s_upload_fence(self, now):
+        if not self._fence_sent:
+            fence_xy = inflate_polygon(self.area_xy, self.cfg.fence_margin_m + 1.0)
+            items = []
+            for k, (x, y) in enumerate(fence_xy):
+                lat, lon, _ = self.map_origin.to_geodetic(x, y, 0.0)
+                items.append(M.MAVLink_mission_item_int_message(
+                    self.link.target_system, 1, k, M.MAV_FRAME_GLOBAL_INT,
+                    M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, int(k == 0), 1, len(fence_xy), 0, 0, 0,
+                    int(round(lat * 1e7)), int(round(lon * 1e7)), 0, M.MAV_MISSION_TYPE_FENCE))
+            self._fence_items = items
+            self.link.send(M.MAVLink_mission_count_message(self.link.target_system, 1, len(items),
+                                                           M.MAV_MISSION_TYPE_FENCE))
+            self._fence_sent = True
+        elif self.in_state_s() > 5.0:
+            self._go(State.ARM, "no fence ACK within 5 s, continuing without")
+
+    def _s_arm(self, now):
+        r = self.cmd.result(M.MAV_CMD_COMPONENT_ARM_DISARM)
+        if self.armed:
+            self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
+            alt = self.home[2] + self.cfg.altitude_m
+            self.cmd.send(M.MAV_CMD_NAV_TAKEOFF, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, alt)
+            self._go(State.TAKEOFF, f"armed, take off to {self.cfg.altitude_m} m")
+        elif r is None and M.MAV_CMD_COMPONENT_ARM_DISARM not in self.cmd.pending:
+            self.cmd.send(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        elif r is not None and r != M.MAV_RESULT_ACCEPTED:
+            self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
+            if self.in_state_s() > 30.0:
+                self._abort("arming refused for 30 s")
+
+    def _s_takeoff(self, now):
+        if not self.armed and self.in_state_s() > 3.0:
+            self._go(State.DONE, "disarmed during take-off")
+            return
+        if abs(self.height_m - self.cfg.altitude_m) < 0.3 and self.custom_mode == HOLD_MODE:
+            self.guard.reset_to(self.pos)
+            self._hold = tuple(self.pos)
+            self._go(State.PRESTREAM, "at altitude")
+        elif self.in_state_s() > 60.0:
+            self._abort("take-off timed out")
+
+    def _stream(self, pos, vel=(0.0, 0.0, 0.0)) -> None:
+        out = self.guard.check(pos, vel)
+        if out is None:
+            return
+        (x, y, z), (vx, vy, vz) = out
+        self.link.send(M.MAVLink_set_position_target_local_ned_message(
+            0, self.link.target_system, 1, M.MAV_FRAME_LOCAL_NED, 0b110111000000,
+            x, y, z, vx, vy, vz, 0, 0, 0, 0.0, 0.0))
+
+    def _tick_setpoint(self, now) -> bool:
+        if now + 1e-9 < self._next_sp:
+            return False
+        self._next_sp = max(self._next_sp + 1.0 / SETPOINT_HZ, now)
+        return True
+
+    def _s_prestream(self, now):
+        if self._tick_setpoint(now):
+            self._stream(self._hold)
+        if self.in_state_s() >= 1.0:
+            self.cmd.send(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+            self._go(State.OFFBOARD, "setpoints streaming")
+
+    def _s_offboard(self, now):
+        if self._tick_setpoint(now):
+            self._stream(self._hold)
+        if self.custom_mode == OFFBOARD_MODE:
+            self._go(State.EXPLORE, "OFFBOARD in heartbeat")
+        elif self.cmd.result(M.MAV_CMD_DO_SET_MODE) not in (None, M.MAV_RESULT_ACCEPTED) or self.in_state_s() > 5:
+            self.cmd.results.pop(M.MAV_CMD_DO_SET_MODE, None)
+            self.cmd.send(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+            if self.in_state_s() > 15:
+                self._abort("OFFBOARD refused")
+
+    def assign(self, target_map_xy) -> None:
+        """A new exploration target from the coordinator (map frame), or None to hold."""
+        if target_map_xy is None:
+            self.target = None
+            return
+        if self.target is None or math.dist(self.target, target_map_xy) > 0.5:
+            self.target = tuple(target_map_xy)
+            self._last_plan = -math.inf
+
+    def _follow(self, now, goal_map) -> None:
+        if goal_map is not None and now - self._last_plan >= self.cfg.replan_s:
+            self._last_plan = now
+            start = self.position_map
+            path = self.planner.plan(self.shared or self.grid, start, goal_map)
+            if path is None:
+                self.follower.set_path([start], keep_speed=False)
+            else:
+                self.follower.set_path(path)
+        if self._tick_setpoint(now):
+            if not self.follower.path:
+                self._stream(self._hold)
+                return
+            (x, y), (vx, vy) = self.follower.step(1.0 / SETPOINT_HZ)
+            z = self.home[3] - self.cfg.altitude_m
+            self._stream((x - self.offset[0], y - self.offset[1], z), (vx, vy, 0.0))
+
+    def _s_explore(self, now):
+        if self.custom_mode != OFFBOARD_MODE and self.in_state_s() > 2.0:
+            self._go(State.DONE, f"vehicle left OFFBOARD (failsafe, mode {self.custom_mode})")
+            return
+        if self.finish_requested:
+            home_map = (self.home_local_xy()[0] + self.offset[0], self.home_local_xy()[1] + self.offset[1])
+            self._last_plan = -math.inf
+            self._home_goal = home_map
+            self._go(State.RETURN, "exploration complete")
+            return
+        self._follow(now, self.target)
+
+    def home_local_xy(self):
+        o = self.ekf_origin
+        n, e, _ = o.to_ned(math.radians(self.home[0]), math.radians(self.home[1]), o.alt_m)
+        return (n, e)
+
+    def _s_return(self, now):
+        self._follow(now, self._home_goal)
+        if self.position_map is not None and math.dist(self.position_map, self._home_goal) < 0.5 \
+                and self.follower.finished:
+            self.cmd.send(M.MAV_CMD_NAV_LAND)
+            self._go(State.LAND, "over home")
+        elif self.in_state_s() > 600:
+            self.cmd.send(M.MAV_CMD_NAV_LAND)
+            self._go(State.LAND, "return timed out, landing here")
+
+    def _s_land(self, now):
+        if not self.armed and self.in_state_s() > 0.5:
+            self._go(State.DONE, "landed and disarmed")
+        elif self.cmd.result(M.MAV_CMD_NAV_LAND) not in (None, M.MAV_RESULT_ACCEPTED):
+            self.cmd.results.pop(M.MAV_CMD_NAV_LAND, None)
+            self.cmd.send(M.MAV_CMD_NAV_LAND)
+
+    def _s_abort(self, now):
+        if not self.armed and self.in_state_s() > 0.5:
+            self._go(State.DONE, "aborted, disarmed")
+
+    def _s_done(self, now):
+        pass
+
+    def _abort(self, why: str = "operator abort") -> None:
+        if self.armed:
+            if self.cfg.obstacles:
+                self.cmd.send(M.MAV_CMD_NAV_LAND)
+            else:
+                self.cmd.send(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        self._go(State.ABORT, why + (" -> land" if self.cfg.obstacles else " -> RTL"))
+
+    def finalize_record(self) -> MissionRecord:
+        g = self.guard.counts if self.guard else None
+        self.record.setpoints = {"sent": g.sent, "clamped": g.clamped, "refused": g.refused} if g else {}
+        if self.builder:
+            self.record.scans = {"inserted": self.builder.inserted, "dropped_band": self.builder.dropped_band,
+                                 "dropped_stale": self.builder.dropped_stale}
+        return self.record
