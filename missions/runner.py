@@ -125,6 +125,9 @@ class Mission:
     # --- incoming ------------------------------------------------------------------------
     def _handle(self, m) -> None:
         t = m.get_type()
+        if self.state == State.CONNECT and t == "HEARTBEAT" and m.get_srcComponent() == 1 \
+                and m.autopilot != M.MAV_AUTOPILOT_INVALID:
+            self.link.target_system = m.get_srcSystem()          # the autopilot we talk to
         if m.get_srcSystem() != self.link.target_system:
             return
         self.last_heard_s = self.link.now_s()
