@@ -66,6 +66,41 @@ def _sitl(args: argparse.Namespace) -> int:
                  args.duration, out=print, world=world)
 
 
+def _explore(args: argparse.Namespace) -> int:
+    # The CLI is the composition root: the only froshe_flight module that reaches into the
+    # mission and ground-station side (lazily), so the core never depends on them.
+    from ground_station.explore import ExploreOptions, run_explore, run_explore_realtime
+    from ground_station.report import summary_table
+
+    opt = ExploreOptions(world=args.world, area_m2=args.area, vehicles=args.vehicles,
+                         strategy=args.strategy, seed=args.seed, out=Path(args.out),
+                         tlogs=args.tlogs, time_cap_s=args.time_cap, airframes=tuple(args.airframe.split(",")))
+    print(f"-- Exploring {args.world} ({args.area:g} m^2) with {args.vehicles} UAV(s), {args.strategy}")
+    record = run_explore_realtime(opt) if args.realtime else run_explore(opt)
+    print(summary_table(record))
+    print(f"Output: {opt.out}/ (record.json, map.png, coverage.png, summary.txt)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(record, indent=1, default=float))
+    return 0
+
+
+def _gs(args: argparse.Namespace) -> int:
+    from froshe_flight.world import resolve
+    from ground_station.explore import ENVIRONMENT_LIMITS
+    from ground_station.gs import run_gs
+    from missions.runner import MissionConfig
+
+    if len(args.connect) < 1:
+        print("froshe: error: give at least one --connect URL", file=sys.stderr)
+        return 2
+    world = resolve(args.world, args.area, args.seed)
+    env = "forest" if len(world.trees) or world.obstacles or args.world == "forest" else "grass"
+    record = run_gs(args.connect, world, args.strategy, Path(args.out),
+                    MissionConfig(**ENVIRONMENT_LIMITS[env]), args.seed, args.duration)
+    print(f"explored {100 * record['fleet']['explored_fraction']:.1f} %; record in {args.out}/record.json")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from froshe_flight.airframe import available
     from froshe_flight.fly import PATTERNS
@@ -103,6 +138,34 @@ def build_parser() -> argparse.ArgumentParser:
                       help="grass, forest or a world JSON file (adds the 360-degree LiDAR)")
     sitl.add_argument("--area", type=float, default=1600, help="generated world area, m^2")
     sitl.set_defaults(func=_sitl)
+
+    ex = sub.add_parser("explore", help="the main job: UAVs explore a world with FroShe, all in lockstep",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ex.add_argument("--world", default="forest", help="grass, forest or a world JSON file")
+    ex.add_argument("--area", type=float, default=1600, help="generated world area, m^2")
+    ex.add_argument("--vehicles", type=int, default=3)
+    ex.add_argument("--strategy", choices=("froshe", "greedy", "burgard"), default="froshe")
+    ex.add_argument("--airframe", default="x500", help="airframe, or a comma list per vehicle")
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--time-cap", type=float, default=3600.0, help="simulated seconds")
+    ex.add_argument("--out", default="out/explore")
+    ex.add_argument("--json", default=None, help="also write the run record here")
+    ex.add_argument("--tlogs", action="store_true", help="record each vehicle's mission link")
+    ex.add_argument("--realtime", action="store_true",
+                    help="UDP on PX4's ports at wall-clock pace (visible to MAVSDK/QGC)")
+    ex.set_defaults(func=_explore)
+
+    gs = sub.add_parser("gs", help="ground station: explore with live vehicles (--connect per vehicle)",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    gs.add_argument("--connect", action="append", default=[],
+                    help="connection string (udpin://0.0.0.0:14540, serial:///dev/ttyACM0:921600, ...)")
+    gs.add_argument("--world", default="forest", help="world file giving the area of interest and origin")
+    gs.add_argument("--area", type=float, default=1600)
+    gs.add_argument("--strategy", choices=("froshe", "greedy", "burgard"), default="froshe")
+    gs.add_argument("--seed", type=int, default=0)
+    gs.add_argument("--duration", type=float, default=None, help="abort after this many seconds")
+    gs.add_argument("--out", default="out/gs")
+    gs.set_defaults(func=_gs)
     return parser
 
 

@@ -52,6 +52,7 @@ class ExploreOptions:
     cut_link_of: int | None = None          # test hook: vehicle whose link dies ...
     cut_link_at_s: float = 0.0              # ... at this simulated time
     abort_at_s: float | None = None         # operator abort at this simulated time
+    airframes: tuple = ("x500",)
 
 
 def _limits(world_spec: str, world) -> dict:
@@ -62,7 +63,7 @@ def _limits(world_spec: str, world) -> dict:
 
 def run_explore(opt: ExploreOptions, log=print) -> dict:
     world = resolve(opt.world, opt.area_m2, opt.seed)
-    fleet = build_world_fleet(world, opt.vehicles, seed=opt.seed)
+    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed)
     clock = fleet.clock
     origin = GeoOrigin(*world.home)
     area_latlon = np.array([origin.to_geodetic(x, y, 0.0)[:2] for x, y in world.area])
@@ -177,3 +178,27 @@ def _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, track
             from missions.guard import nearest_point_on_polygon
             q = nearest_point_on_polygon(fence, np.array([n, e]))
             truth["fence_exc"] = max(truth["fence_exc"], float(np.hypot(n - q[0], e - q[1])))
+
+
+def run_explore_realtime(opt: ExploreOptions, log=print) -> dict:
+    """The same mission code over real UDP at wall-clock pace: `froshe sitl` in a thread on
+    PX4's ports, the ground station connecting to udpin://0.0.0.0:14540+i."""
+    import threading
+
+    from froshe_flight.sitl import add_udp_links, api_remote_port, run_realtime
+    from ground_station.gs import run_gs
+
+    world = resolve(opt.world, opt.area_m2, opt.seed)
+    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed)
+    add_udp_links(fleet)
+    stop = threading.Event()
+    th = threading.Thread(target=run_realtime, args=(fleet, 1.0), kwargs={"stop": stop.is_set}, daemon=True)
+    th.start()
+    try:
+        urls = [f"udpin://0.0.0.0:{api_remote_port(i)}" for i in range(opt.vehicles)]
+        cfg = MissionConfig(altitude_m=opt.altitude_m, **_limits(opt.world, world))
+        return run_gs(urls, world, opt.strategy, opt.out, cfg, opt.seed, opt.time_cap_s, log)
+    finally:
+        stop.set()
+        th.join(timeout=10)
+        fleet.close()

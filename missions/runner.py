@@ -25,6 +25,7 @@ from missions.planner import PathPlanner, TrajectoryFollower
 OFFBOARD_MODE = 6 << 16
 HOLD_MODE = (4 << 16) | (3 << 24)
 SETPOINT_HZ = 20.0
+LINK_GIVE_UP_S = 10.0
 
 
 class State(enum.Enum):
@@ -167,6 +168,9 @@ class Mission:
         now = self.link.now_s()
         if self.abort_requested and self.state not in (State.ABORT, State.DONE, State.LAND):
             self._abort()
+        if self.state not in (State.CONNECT, State.DONE) and now - self.last_heard_s > LINK_GIVE_UP_S:
+            self._go(State.DONE, f"link lost for {LINK_GIVE_UP_S:.0f} s; the vehicle's failsafe flies it")
+            return
         handler = getattr(self, f"_s_{self.state.value}")
         handler(now)
 

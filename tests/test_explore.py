@@ -1,0 +1,122 @@
+"""`froshe explore` end to end: full stack in lockstep, the guard, abort, link loss, real UDP."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as M
+
+from froshe_flight.clock import SimClock
+from froshe_flight.frames import GeoOrigin
+from froshe_flight.mavlink.link import LinkKind, MavlinkLink
+from froshe_flight.mavlink.transport import MemoryTransport
+from ground_station.explore import ExploreOptions, run_explore, run_explore_realtime
+from missions.guard import SetpointGuard
+from missions.link import LockstepLink
+from missions.runner import Mission, MissionConfig
+
+RECORD_KEYS = {"world", "strategy", "vehicles", "fleet", "truth", "seed"}
+
+
+def _check_success(rec, n):
+    assert RECORD_KEYS <= set(rec)
+    assert len(rec["vehicles"]) == n
+    t = rec["truth"]
+    assert t["coverage_reachable"] >= 0.99
+    assert t["collisions"] == 0 and t["altitude_excursions"] == 0
+    assert t["max_fence_excursion_m"] <= 0.3
+    for v in rec["vehicles"]:
+        assert v["final_state"] == "done" and v["landed_at_end"] and not v["armed_at_end"]
+        assert v["setpoints"]["sent"] > 0 and v["path_length_m"] > 1.0
+        assert {"collecting", "herding"} & set(v["mode_time_s"])
+    assert rec["fleet"]["exploration_time_s"] > 0
+    assert rec["fleet"]["coverage_curve"][-1][1] >= 0.99
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_explore_small_forest_full_stack(tmp_path, n):
+    rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=n, seed=2,
+                                     out=tmp_path, progress=False))
+    _check_success(rec, n)
+    assert (tmp_path / "record.json").is_file() and (tmp_path / "map.png").is_file()
+
+
+def test_same_seed_same_record(tmp_path):
+    def run(d):
+        rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=1, seed=4,
+                                         out=tmp_path / d, progress=False))
+        for k in ("wall_time_s", "real_time_factor"):
+            rec["fleet"].pop(k)
+        return rec
+    assert run("a") == run("b")
+
+
+def test_guard_keeps_hostile_setpoints_off_the_link():
+    clock = SimClock(250)
+    ours, theirs = MemoryTransport.pair()
+    link = LockstepLink(ours, clock)
+    origin = GeoOrigin(47.0, 8.0, 400.0)
+    area = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
+    latlon = np.array([origin.to_geodetic(x, y, 0)[:2] for x, y in area])
+    m = Mission(0, link, latlon, origin, MissionConfig(), log=lambda s: None)
+    m.home, m.offset = (47.0, 8.0, 400.0, 0.0), (0.0, 0.0)
+    from missions.guard import inflate_polygon
+    m.guard = SetpointGuard(inflate_polygon(area, 2.0), 0.0, (1.0, 4.0), 1.0, 1.0)
+    m.guard.reset_to((10.0, 10.0, -2.0))
+    hostile = [((math.nan, 1.0, -2.0), (0, 0, 0)), ((10.0, 10.0, -10.0), (0, 0, 0)),
+               ((200.0, 10.0, -2.0), (0, 0, 0)), ((10.0, 10.0, -2.0), (50.0, 0, 0)),
+               ((10.0, math.inf, -2.0), (0, 0, 0)), ((10.0, 10.0, -2.0), (0, 0, math.nan))]
+    for pos, vel in hostile * 5:
+        m._stream(pos, vel)
+    rx = MavlinkLink(theirs, LinkKind.ONBOARD, 1, 1, clock)
+    sent = [x for x in rx.receive() if x.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    c = m.guard.counts
+    assert len(sent) == c.sent == 15 and c.refused == 15 and c.clamped == 15
+    for s in sent:
+        assert all(math.isfinite(v) for v in (s.x, s.y, s.z, s.vx, s.vy, s.vz))
+        assert -2.05 <= s.x <= 22.05 and -2.05 <= s.y <= 22.05
+        assert -4.0 <= s.z <= -1.0 and math.hypot(s.vx, s.vy) <= 1.0 + 1e-9
+
+
+def test_abort_mid_mission_lands_everyone_and_writes_the_record(tmp_path):
+    rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=3, seed=5, out=tmp_path,
+                                     abort_at_s=35.0, progress=False))
+    assert rec["fleet"]["aborted"]
+    for v in rec["vehicles"]:
+        assert v["final_state"] == "done" and v["landed_at_end"] and not v["armed_at_end"]
+        assert any(t[2] == "abort" for t in v["transitions"])
+    assert rec["truth"]["collisions"] == 0
+    assert (tmp_path / "record.json").is_file()
+
+
+def test_link_cut_reallocates_and_the_others_finish(tmp_path):
+    rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=3, seed=6, out=tmp_path,
+                                     cut_link_of=1, cut_link_at_s=30.0, progress=False))
+    assert rec["fleet"]["links_lost"] == [1]
+    assert rec["truth"]["coverage_reachable"] >= 0.99
+    others = [v for v in rec["vehicles"] if v["vehicle"] != 1]
+    assert all(v["final_state"] == "done" and v["landed_at_end"] for v in others)
+    cut = rec["vehicles"][1]
+    assert cut["landed_at_end"]                      # its own failsafe (COM_OBL_RC_ACT = Land)
+    assert rec["truth"]["collisions"] == 0
+
+
+def test_mission_over_real_udp_against_sitl_reaches_waypoints_and_lands(tmp_path):
+    rec = run_explore_realtime(ExploreOptions(world=str(_tiny_world(tmp_path)), vehicles=1, seed=1,
+                                              out=tmp_path / "out", time_cap_s=150.0),
+                               log=lambda s: None)
+    v = rec["vehicles"][0]
+    states = [t[2] for t in v["transitions"]]
+    assert "explore" in states and v["final_state"] == "done"
+    assert v["path_length_m"] > 2.0 and v["setpoints"]["sent"] > 20
+    assert rec["fleet"]["explored_fraction"] > 0.9
+
+
+def _tiny_world(tmp_path):
+    from froshe_flight.world import generate
+    w = generate("grass", 100, seed=0)
+    w.name = "tiny"
+    path = tmp_path / "tiny.json"
+    w.save(path)
+    return path
