@@ -53,6 +53,7 @@ class ExploreOptions:
     cut_link_at_s: float = 0.0              # ... at this simulated time
     abort_at_s: float | None = None         # operator abort at this simulated time
     airframes: tuple = ("x500",)
+    strategy_params: dict | None = None     # FroShe parameter overrides / baseline settings
 
 
 def _limits(world_spec: str, world) -> dict:
@@ -79,7 +80,8 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
             link.start_tlog(out / f"vehicle{i}.tlog")
         missions.append(Mission(i, link, area_latlon, origin, cfg, log=log if opt.progress else (lambda s: None)))
         cut[i] = ours
-    strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed, explored_target=opt.explored_target)
+    strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed,
+                             explored_target=opt.explored_target, **(opt.strategy_params or {}))
     gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
                      log=log if opt.progress else (lambda s: None))
     trees = world.tree_index()

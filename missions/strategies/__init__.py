@@ -11,6 +11,13 @@ def make_strategy(name: str, n_robots: int, seed: int = 0, **kw) -> Strategy:
     table = {"froshe": FroShe, "greedy": Greedy, "burgard": Burgard}
     if name not in table:
         raise ValueError(f"unknown strategy {name!r}; choose from {', '.join(table)}")
+    if name == "froshe":
+        from missions.strategies.froshe.params import load_params
+        known = {"explored_target"}
+        overrides = {k: v for k, v in kw.items() if k not in known}
+        kw = {k: v for k, v in kw.items() if k in known}
+        if overrides:
+            kw["params"] = load_params(**overrides)
     return table[name](n_robots=n_robots, seed=seed, **kw)
 
 

@@ -1,8 +1,9 @@
 """Swarm batching: cluster V-hat into n_b batches with k-means (scikit-learn).
 
-k is chosen by the silhouette criterion over [n_b_min, n_b_max] (the k-selection review the
-paper cites); at least as many batches as robots when there are enough sheep, so every robot
-can get a batch of its own. Descriptor per batch: (weighted centroid v_b, total weight w_b).
+k is chosen by the silhouette criterion (the k-selection review the paper cites) over
+max(n_b_min, robots) .. min(n_b_max, that + 3): at least as many batches as robots when there
+are enough sheep, so every robot can get a batch of its own, and few enough candidates that
+the choice stays cheap (k-means++ seeding, one run per k). Descriptor per batch: (weighted centroid v_b, total weight w_b).
 """
 from __future__ import annotations
 
@@ -28,12 +29,12 @@ def batch_swarm(V: np.ndarray, W: np.ndarray, n_robots: int, n_b_min: int, n_b_m
     if n == 1:
         return [Batch((float(V[0, 0]), float(V[0, 1])), float(W[0]), np.array([0]))]
     lo = max(1, min(n, max(n_b_min, n_robots)))
-    hi = max(lo, min(n_b_max, n - 1))
+    hi = max(lo, min(n_b_max, n - 1, lo + 3))       # a few candidates beyond one per robot
     best, best_score = None, -np.inf
     if lo >= n:                                   # no more sheep than robots: one batch each
         best, hi = np.arange(n), lo - 1
     for k in range(lo, hi + 1):
-        km = KMeans(n_clusters=k, n_init=3, random_state=seed).fit(V, sample_weight=W)
+        km = KMeans(n_clusters=k, n_init=1, random_state=seed).fit(V, sample_weight=W)
         if k == 1 or len(set(km.labels_)) < 2:
             score = -1.0 if k > 1 else -0.5
         else:

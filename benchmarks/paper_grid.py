@@ -1,0 +1,92 @@
+"""The paper's comparison, full stack: exploration time by number of UAVs, environment and
+area, for FroShe, greedy and Burgard et al. (RESULTS, Fig. 6 layout), with box plots.
+
+    python benchmarks/paper_grid.py --worlds forest grass --areas 1600 3600 6400 \
+        --vehicles 1 2 3 --strategies froshe greedy burgard --seeds 0 1 2 --out out/paper
+
+Every run is `froshe explore` (JSBSim + EKF + emulated PX4 + missions + ground station in
+lockstep). Runs that do not reach the explored target within the cap count at the cap, as
+the paper did. `--set froshe.lambda_d=0.8` style overrides serve the tuning sweeps. Prints
+one line per run and a table of medians; writes results.json and boxplots.png.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import statistics
+import sys
+from pathlib import Path
+
+from ground_station.explore import ExploreOptions, run_explore
+
+
+def parse_sets(items):
+    out: dict[str, dict] = {}
+    for item in items or []:
+        key, _, value = item.partition("=")
+        strat, _, name = key.partition(".")
+        out.setdefault(strat, {})[name] = float(value)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--worlds", nargs="+", default=["forest"])
+    ap.add_argument("--areas", nargs="+", type=float, default=[1600])
+    ap.add_argument("--vehicles", nargs="+", type=int, default=[1, 2, 3])
+    ap.add_argument("--strategies", nargs="+", default=["froshe", "greedy", "burgard"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--time-cap", type=float, default=3600.0)
+    ap.add_argument("--set", action="append", default=[], help="strategy.param=value override")
+    ap.add_argument("--out", default="out/paper")
+    args = ap.parse_args(argv)
+    sets = parse_sets(args.set)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for world, area, n, strat, seed in itertools.product(args.worlds, args.areas, args.vehicles,
+                                                        args.strategies, args.seeds):
+        rec = run_explore(ExploreOptions(world=world, area_m2=area, vehicles=n, strategy=strat, seed=seed,
+                                         out=out / f"{world}-{int(area)}-{n}-{strat}-{seed}",
+                                         time_cap_s=args.time_cap, progress=False,
+                                         strategy_params=sets.get(strat)))
+        t = rec["fleet"]["exploration_time_s"]
+        row = {"world": world, "area_m2": area, "vehicles": n, "strategy": strat, "seed": seed,
+               "exploration_time_s": t if t is not None else args.time_cap,
+               "completed": t is not None, "coverage": rec["truth"]["coverage_reachable"],
+               "collisions": rec["truth"]["collisions"], "rtf": rec["fleet"]["real_time_factor"]}
+        results.append(row)
+        print(json.dumps(row), flush=True)
+    (out / "results.json").write_text(json.dumps({"sets": sets, "runs": results}, indent=1))
+    print(f"\n{'world':7s} {'area':>6s} {'UAVs':>4s} {'strategy':9s} {'median s':>9s} {'runs':>5s} {'done':>5s}")
+    groups = {}
+    for r in results:
+        groups.setdefault((r["world"], r["area_m2"], r["vehicles"], r["strategy"]), []).append(r)
+    for (w, a, n, s), rows in groups.items():
+        times = [r["exploration_time_s"] for r in rows]
+        print(f"{w:7s} {a:6.0f} {n:4d} {s:9s} {statistics.median(times):9.1f} {len(rows):5d} "
+              f"{sum(r['completed'] for r in rows):5d}")
+    _boxplots(groups, out / "boxplots.png")
+    return 0
+
+
+def _boxplots(groups, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    panels = sorted({(w, a) for (w, a, _, _) in groups})
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+    for ax, (w, a) in zip(axes[0], panels):
+        keys = sorted(k for k in groups if k[:2] == (w, a))
+        data = [[r["exploration_time_s"] for r in groups[k]] for k in keys]
+        ax.boxplot(data, labels=[f"{k[3]}\n{k[2]} UAV" for k in keys])
+        ax.set_title(f"{w}, {a:.0f} m^2"), ax.set_ylabel("exploration time [s]")
+        ax.tick_params(axis="x", labelsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
