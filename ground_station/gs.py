@@ -15,7 +15,7 @@ import numpy as np
 
 from froshe_flight.frames import GeoOrigin
 from ground_station.coordinator import Coordinator
-from ground_station.report import plot_coverage, summary_table, write_json_atomic
+from ground_station.report import plot_coverage, write_json_atomic
 from missions.link import RealtimeLink
 from missions.map_picture import render_map
 from missions.runner import Mission, MissionConfig, State

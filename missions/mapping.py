@@ -32,7 +32,30 @@ class MapDelta:
         return self.indices.nbytes + self.values.nbytes
 
 
-class OccupancyGrid:
+class GridGeometry:
+    """Cells of `res` metres from `origin` (x north, y east); shared by map and planner grids."""
+    origin: np.ndarray
+    res: float
+    shape: tuple[int, int]
+
+    def cell_centres(self):
+        ix, iy = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
+        return self.origin[0] + (ix + 0.5) * self.res, self.origin[1] + (iy + 0.5) * self.res
+
+    def cell_of(self, x, y):
+        return (np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int),
+                np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int))
+
+    def centre_of(self, ix, iy):
+        return (self.origin[0] + (np.asarray(ix) + 0.5) * self.res,
+                self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
+
+    def inside(self, ix, iy):
+        return (ix >= 0) & (iy >= 0) & (ix < self.shape[0]) & (iy < self.shape[1])
+
+
+
+class OccupancyGrid(GridGeometry):
     def __init__(self, area: np.ndarray, resolution_m: float = 0.2, margin_m: float = 2.0):
         self.area = np.asarray(area, dtype=float)
         self.res = resolution_m
@@ -54,22 +77,6 @@ class OccupancyGrid:
         g.logodds = np.zeros(self.shape, dtype=np.float32)
         g._dirty = np.zeros(self.shape, dtype=bool)
         return g
-
-    # --- geometry -----------------------------------------------------------------------
-    def cell_centres(self):
-        ix, iy = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
-        return self.origin[0] + (ix + 0.5) * self.res, self.origin[1] + (iy + 0.5) * self.res
-
-    def cell_of(self, x, y):
-        return (np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int),
-                np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int))
-
-    def centre_of(self, ix, iy):
-        return (self.origin[0] + (np.asarray(ix) + 0.5) * self.res,
-                self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
-
-    def inside(self, ix, iy):
-        return (ix >= 0) & (iy >= 0) & (ix < self.shape[0]) & (iy < self.shape[1])
 
     # --- classification -----------------------------------------------------------------
     @property

@@ -14,7 +14,7 @@ import numpy as np
 from scipy import ndimage
 
 from missions.gridgraph import GridGraph
-from missions.mapping import OccupancyGrid
+from missions.mapping import GridGeometry, OccupancyGrid
 
 
 def coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
@@ -31,22 +31,14 @@ def coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
     return o, f & ~o, k
 
 
-class _CoarseGrid:
-    """Enough of OccupancyGrid's geometry for GridGraph on the coarse planning cells."""
+class _CoarseGrid(GridGeometry):
+    """The coarse planning cells: the map's geometry at k times its cell size."""
 
     def __init__(self, grid: OccupancyGrid, k: int, known: np.ndarray):
         self.res = grid.res * k
         self.origin = grid.origin
         self.known = known
         self.shape = known.shape
-
-    def cell_of(self, x, y):
-        return (np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int),
-                np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int))
-
-    def centre_of(self, ix, iy):
-        return (self.origin[0] + (np.asarray(ix) + 0.5) * self.res,
-                self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
 
 
 class PathPlanner:

@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as M
 
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin
