@@ -1,0 +1,40 @@
+"""The import rule that lets the same mission fly a real X500: only MAVLink crosses the line."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# what missions/ and ground_station/ may use of froshe_flight: transports, message helpers
+# and pure utilities (frames, world files)
+ALLOWED = ("froshe_flight.mavlink.link", "froshe_flight.mavlink.transport",
+           "froshe_flight.mavlink.obstacle_distance", "froshe_flight.frames", "froshe_flight.world")
+HARNESS = {ROOT / "ground_station" / "explore.py"}       # the composition root of `froshe explore`
+CLI = {ROOT / "froshe_flight" / "cli.py"}                # dispatches lazily to the mission side
+
+
+def _imports(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+
+
+def test_mission_side_sees_only_mavlink_and_pure_utilities():
+    offenders = []
+    for pkg in ("missions", "ground_station"):
+        for path in (ROOT / pkg).rglob("*.py"):
+            if path in HARNESS:
+                continue
+            for mod in _imports(path):
+                if mod.startswith("froshe_flight") and not mod.startswith(ALLOWED):
+                    offenders.append(f"{path.relative_to(ROOT)} imports {mod}")
+    assert offenders == []
+
+
+def test_flight_core_never_imports_the_mission_side():
+    offenders = [f"{p.relative_to(ROOT)} imports {m}"
+                 for p in (ROOT / "froshe_flight").rglob("*.py") if p not in CLI
+                 for m in _imports(p) if m.split(".")[0] in ("missions", "ground_station")]
+    assert offenders == []
