@@ -90,12 +90,14 @@ def _gs(args: argparse.Namespace) -> int:
     from ground_station.gs import run_gs
     from missions.runner import MissionConfig
 
-    if len(args.connect) < 1:
-        print("froshe: error: give at least one --connect URL", file=sys.stderr)
+    urls = list(args.connect) + [f"udpin://0.0.0.0:{14540 + i if i <= 9 else 14549}"
+                                 for i in range(args.sitl)]
+    if len(urls) < 1:
+        print("froshe: error: give --connect URL (once per vehicle) or --sitl N", file=sys.stderr)
         return 2
     world = resolve(args.world, args.area, args.seed)
     env = "forest" if len(world.trees) or world.obstacles or args.world == "forest" else "grass"
-    record = run_gs(args.connect, world, args.strategy, Path(args.out),
+    record = run_gs(urls, world, args.strategy, Path(args.out),
                     MissionConfig(**ENVIRONMENT_LIMITS[env]), args.seed, args.duration)
     print(f"explored {100 * record['fleet']['explored_fraction']:.1f} %; record in {args.out}/record.json")
     return 0
@@ -159,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     gs.add_argument("--connect", action="append", default=[],
                     help="connection string (udpin://0.0.0.0:14540, serial:///dev/ttyACM0:921600, ...)")
+    gs.add_argument("--sitl", type=int, default=0,
+                    help="also connect to N local `froshe sitl` instances on PX4's API ports")
     gs.add_argument("--world", default="forest", help="world file giving the area of interest and origin")
     gs.add_argument("--area", type=float, default=1600)
     gs.add_argument("--strategy", choices=("froshe", "greedy", "burgard"), default="froshe")
