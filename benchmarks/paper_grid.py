@@ -80,7 +80,7 @@ def _boxplots(groups, path) -> None:
     for ax, (w, a) in zip(axes[0], panels):
         keys = sorted(k for k in groups if k[:2] == (w, a))
         data = [[r["exploration_time_s"] for r in groups[k]] for k in keys]
-        ax.boxplot(data, labels=[f"{k[3]}\n{k[2]} UAV" for k in keys])
+        ax.boxplot(data, tick_labels=[f"{k[3]}\n{k[2]} UAV" for k in keys])
         ax.set_title(f"{w}, {a:.0f} m^2"), ax.set_ylabel("exploration time [s]")
         ax.tick_params(axis="x", labelsize=7)
     fig.tight_layout()
