@@ -1,0 +1,44 @@
+"""The benchmark scripts run headless and print their figures (speed targets live in them)."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_sim_speed_prints_full_stack_and_bare_rtf(tmp_path, capsys):
+    out = tmp_path / "s.json"
+    assert _load("sim_speed").main(["--vehicles", "1", "--seconds", "2", "--repeat", "1",
+                                    "--json", str(out)]) == 0
+    res = json.loads(out.read_text())["results"]
+    assert {r["airframe"] for r in res} == {"x500", "f550"}
+    assert all(r["bare_jsbsim_rtf"] > r["full_stack_rtf"] > 1.0 for r in res)
+    assert "full stack RTF" in capsys.readouterr().out
+
+
+def test_mapping_speed_prints_each_figure(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert _load("mapping_speed").main(["--repeat", "20", "--json", str(out)]) == 0
+    ms = json.loads(out.read_text())["median_ms"]
+    assert set(ms) == {"lidar_scan", "scan_insert", "frontiers", "merge_3_maps"}
+    assert all(v > 0 for v in ms.values())
+
+
+def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
+    assert _load("paper_grid").main(["--worlds", "grass", "--areas", "100", "--vehicles", "1",
+                                     "--strategies", "greedy", "--seeds", "0", "--time-cap", "300",
+                                     "--out", str(tmp_path)]) == 0
+    runs = json.loads((tmp_path / "results.json").read_text())["runs"]
+    assert len(runs) == 1 and runs[0]["completed"] and runs[0]["coverage"] >= 0.99
+    assert (tmp_path / "boxplots.png").stat().st_size > 5_000
