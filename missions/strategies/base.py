@@ -41,6 +41,24 @@ class Strategy:
     def graph(self, grid: OccupancyGrid) -> GridGraph:
         return GridGraph(grid, traversable_mask(grid, self.inflate_m))
 
+    def reachable_masks(self, grid: OccupancyGrid, robots: list[RobotState]) -> dict[int, np.ndarray]:
+        """Cells each robot can reach: its 8-connected component of traversable space
+        (labelling, no path search, when only reachability matters)."""
+        from scipy import ndimage
+        mask = traversable_mask(grid, self.inflate_m)
+        labels, _ = ndimage.label(mask, structure=np.ones((3, 3), bool))
+        out = {}
+        nearest = None
+        for r in robots:
+            ix, iy = (int(np.clip(v, 0, n - 1)) for v, n in zip(grid.cell_of(*r.xy), grid.shape))
+            if not mask[ix, iy]:
+                if nearest is None:
+                    _, nearest = ndimage.distance_transform_edt(~mask, return_indices=True)
+                ix, iy = int(nearest[0][ix, iy]), int(nearest[1][ix, iy])
+            lab = labels[ix, iy]
+            out[r.robot_id] = labels == lab if lab else np.zeros(grid.shape, bool)
+        return out
+
     @staticmethod
     def robot_cell(graph: GridGraph, grid: OccupancyGrid, xy) -> tuple[int, int] | None:
         ix, iy = grid.cell_of(*xy)

@@ -57,12 +57,7 @@ class FroShe(Strategy):
             self.estimator.step(xy, dt)
             self._last_step_t += dt
         V_hat, W = self.estimator.V_hat, self.estimator.W
-        graph = self.graph(grid)
-        reach = {}
-        for r in robots:
-            cell = self.robot_cell(graph, grid, r.xy)
-            reach[r.robot_id] = (np.isfinite(graph.distances([cell])[0]) if cell is not None
-                                 else np.zeros(grid.shape, bool))
+        reach = self.reachable_masks(grid, robots) if robots else {}
         any_reach = np.any([m for m in reach.values()], axis=0) if reach else np.zeros(grid.shape, bool)
         reachable_frontier = any(np.any(any_reach[f.cells[:, 0], f.cells[:, 1]]) for f in frontiers)
         if self.finished(grid, reachable_frontier) or len(V_hat) == 0:
