@@ -120,6 +120,9 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
             break
         if opt.progress and t >= next_print:
             next_print = t + 30.0
+            render_map(gs.shared, out / "live_map.png", trees=world.trees, tracks=tracks,
+                       vehicles=[m.position_map for m in missions if m.position_map],
+                       frontiers=gs.frontiers, title=f"sim {t:.0f} s")
             rtf = t / max(time.perf_counter() - wall0, 1e-9)
             log(f"[gs] sim {t:7.1f} s | explored {100 * gs.shared.explored_fraction():5.1f} % | "
                 f"ETA {gs.eta_s(t):6.0f} s | {rtf:5.1f} x real time | "
