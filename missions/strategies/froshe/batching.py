@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import silhouette_score
+from threadpoolctl import threadpool_limits
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,12 @@ class Batch:
 
 def batch_swarm(V: np.ndarray, W: np.ndarray, n_robots: int, n_b_min: int, n_b_max: int,
                 seed: int = 0) -> list[Batch]:
+    # a few hundred sheep: OpenMP threads only spin (35x slower measured on 2 cores)
+    with threadpool_limits(limits=1):
+        return _batch_swarm(V, W, n_robots, n_b_min, n_b_max, seed)
+
+
+def _batch_swarm(V, W, n_robots, n_b_min, n_b_max, seed) -> list[Batch]:
     n = len(V)
     if n == 0:
         return []
