@@ -89,7 +89,11 @@ def shortcut(pts, mask, cg):
 
 
 class TrajectoryFollower:
-    """A carrot along a polyline: speed ramps at a_max, stops at the end (v^2 = 2 a d)."""
+    """A carrot along a polyline: speed ramps at a_max and is capped so it can slow to each
+    corner's speed (v^2 = v_c^2 + 2 a d) and stop at the end; sharper corners are slower, so
+    the vehicle tracks the path through narrow gaps instead of cutting the turn."""
+
+    CORNER_MIN_M_S = 0.25
 
     def __init__(self, v_max: float, a_max: float):
         self.v_max, self.a_max = v_max, a_max
@@ -106,6 +110,18 @@ class TrajectoryFollower:
         self.s = 0.0
         if not keep_speed:
             self.v = 0.0
+        # speed allowed at each interior waypoint, from the turn angle there
+        self.corner_s, self.corner_v = [], []
+        for k in range(1, len(self.path) - 1):
+            a, b, c = (np.array(self.path[j]) for j in (k - 1, k, k + 1))
+            u, w = b - a, c - b
+            nu, nw = np.linalg.norm(u), np.linalg.norm(w)
+            if nu < 1e-9 or nw < 1e-9:
+                continue
+            cos_t = float(np.clip(np.dot(u, w) / (nu * nw), -1.0, 1.0))
+            v_c = max(self.CORNER_MIN_M_S, self.v_max * (1.0 + cos_t) / 2.0)
+            self.corner_s.append(float(self.cum[k]))
+            self.corner_v.append(min(v_c, self.v_max))
 
     def point(self, s: float):
         if len(self.path) == 1 or self.length == 0:
@@ -120,8 +136,10 @@ class TrajectoryFollower:
     def step(self, dt: float):
         """Advance; returns ((x, y), (vx, vy)) of the carrot."""
         remaining = self.length - self.s
-        v_stop = math.sqrt(max(0.0, 2.0 * self.a_max * remaining))
-        target_v = min(self.v_max, v_stop)
+        target_v = min(self.v_max, math.sqrt(max(0.0, 2.0 * self.a_max * remaining)))
+        for cs, cv in zip(self.corner_s, self.corner_v):
+            if cs >= self.s:
+                target_v = min(target_v, math.sqrt(cv * cv + 2.0 * self.a_max * (cs - self.s)))
         if self.v < target_v:
             self.v = min(target_v, self.v + self.a_max * dt)
         else:
