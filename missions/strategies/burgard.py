@@ -2,7 +2,8 @@
 
 Targets are frontier cells (thinned to 1 m). Travel cost V from each robot by Dijkstra on the
 grid, normalised by its largest finite value; utility U = 1 per target. Repeatedly assign the
-(robot, target) maximising U - beta V, then lower the utility of targets within sensor range L
+(robot, target) maximising U - beta V (beta = 0.5, chosen on the 1600 m^2 forest with the
+full stack; 1 and 2 gave within a few seconds), then lower the utility of targets within sensor range L
 of the assigned one by P(d) = 1 - d / L (the chance the sensor covers them from there).
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ from missions.strategies.froshe.allocator import downsample
 class Burgard(Strategy):
     name = "burgard"
 
-    def __init__(self, n_robots: int, seed: int = 0, beta: float = 1.0, sensor_range_m: float = 10.0,
+    def __init__(self, n_robots: int, seed: int = 0, beta: float = 0.5, sensor_range_m: float = 10.0,
                  target_spacing_m: float = 1.0, **kw):
         super().__init__(n_robots, seed, **kw)
         self.beta, self.L, self.spacing = beta, sensor_range_m, target_spacing_m
