@@ -66,6 +66,22 @@ class PathPlanner:
         return None
 
 
+    def path_blocked(self, grid: OccupancyGrid, follower: "TrajectoryFollower",
+                     lookahead_m: float = 4.0) -> bool:
+        """True when newly mapped obstacles (inflated) now cover the path just ahead."""
+        if len(follower.path) < 2:
+            return False
+        blocked, _, k = coarse_masks(grid, self.plan_res, self.inflate)
+        cg = _CoarseGrid(grid, k, blocked)
+        s = np.arange(follower.s, min(follower.length, follower.s + lookahead_m), cg.res * 0.5)
+        if len(s) == 0:
+            return False
+        pts = np.array([follower.point(x)[0] for x in s])
+        ix, iy = cg.cell_of(pts[:, 0], pts[:, 1])
+        ok = (ix >= 0) & (iy >= 0) & (ix < blocked.shape[0]) & (iy < blocked.shape[1])
+        return bool(np.any(blocked[ix[ok], iy[ok]]))
+
+
 def _free_line(a, b, mask, cg) -> bool:
     n = int(math.ceil(math.dist(a, b) / (cg.res * 0.5))) + 1
     xs, ys = np.linspace(a[0], b[0], n), np.linspace(a[1], b[1], n)

@@ -94,6 +94,8 @@ class Mission:
         self._t_state = link.now_s()
         self._next_sp = 0.0
         self._last_plan = -math.inf
+        self._last_check = -math.inf
+        self.replans_blocked = 0
         self._fence_items: list | None = None
         self._fence_sent = False
         self._prev_pos = None
@@ -292,6 +294,11 @@ class Mission:
             self._last_plan = -math.inf
 
     def _follow(self, now, goal_map) -> None:
+        if now - self._last_check >= 0.5:                  # obstacles seen since the last plan?
+            self._last_check = now
+            if self.planner.path_blocked(self.shared or self.grid, self.follower):
+                self._last_plan = -math.inf
+                self.replans_blocked += 1
         if goal_map is not None and now - self._last_plan >= self.cfg.replan_s:
             self._last_plan = now
             start = self.position_map
