@@ -65,9 +65,7 @@ class Commander:
         self._flew = False
         self._offboard_sp: Setpoint | None = None
         self._offboard_last = -math.inf
-        self._offboard_start = -math.inf
         self._battery_warned = 0
-        self.rejected_setpoints = 0
         self.invalid_setpoints = 0
 
     # --- helpers ------------------------------------------------------------------------
@@ -259,10 +257,7 @@ class Commander:
             if self.invalid_setpoints in (1, 10, 100) or self.invalid_setpoints % 1000 == 0:
                 self.say(WARNING, f"Offboard: invalid setpoints ignored ({self.invalid_setpoints})")
             return
-        now = self.now
-        if now - self._offboard_last > 0.5 * self.timeout_scale:
-            self._offboard_start = now                  # a new proof-of-life stream starts
-        self._offboard_last = now
+        self._offboard_last = self.now
         self._offboard_sp = sp
 
     # --- the periodic update (position-control rate) -------------------------------------
