@@ -22,7 +22,7 @@ from froshe_flight.sitl import build_world_fleet
 from froshe_flight.world import resolve
 from ground_station.coordinator import Coordinator
 from ground_station.report import plot_coverage, summary_table, write_json_atomic
-from missions.guard import inflate_polygon
+from missions.guard import inflate_polygon, nearest_point_on_polygon
 from missions.link import LockstepLink
 from missions.map_picture import render_map
 from missions.mapping import truth_coverage, truth_reachable_free
@@ -180,7 +180,6 @@ def _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, track
         if missions[i].state == State.EXPLORE and not cfg.band_m[0] - 0.05 <= h <= cfg.band_m[1] + 0.05:
             truth["alt_exc"] += 1
         if not fence_path.contains_point((n, e)):
-            from missions.guard import nearest_point_on_polygon
             q = nearest_point_on_polygon(fence, np.array([n, e]))
             truth["fence_exc"] = max(truth["fence_exc"], float(np.hypot(n - q[0], e - q[1])))
 

@@ -87,7 +87,7 @@ class RealtimeLink:
         return out
 
     def start_tlog(self, path) -> None:
-        self.conn.setup_logfile_raw(str(path)) if hasattr(self.conn, "setup_logfile_raw") else None
+        self.conn.setup_logfile(str(path))              # pymavlink's timestamped .tlog
 
     def close(self) -> None:
         self.conn.close()

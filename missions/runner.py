@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -190,8 +191,7 @@ class Mission:
         ts = self.link.target_system
         for name, value in (("RTL_RETURN_ALT", cfg.altitude_m), ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m)),
                             ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s)), ("COM_OBL_RC_ACT", 4)):
-            if name == "COM_OBL_RC_ACT":
-                import struct
+            if name == "COM_OBL_RC_ACT":                 # int32, PX4's bytewise encoding
                 v = struct.unpack("<f", struct.pack("<i", value))[0]
                 send(M.MAVLink_param_set_message(ts, 1, name.encode(), v, M.MAV_PARAM_TYPE_INT32))
             else:
