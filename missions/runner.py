@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import enum
 import math
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20 import common as M
 
 from froshe_flight.frames import GeoOrigin
+from froshe_flight.mavlink.parameters import encode as encode_param
 from missions.guard import SetpointGuard, inflate_polygon
 from missions.link import CommandSender
 from missions.mapping import MapBuilder, OccupancyGrid
@@ -189,13 +189,12 @@ class Mission:
     def _configure(self) -> None:
         cfg, send = self.cfg, self.link.send
         ts = self.link.target_system
-        for name, value in (("RTL_RETURN_ALT", cfg.altitude_m), ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m)),
-                            ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s)), ("COM_OBL_RC_ACT", 4)):
-            if name == "COM_OBL_RC_ACT":                 # int32, PX4's bytewise encoding
-                v = struct.unpack("<f", struct.pack("<i", value))[0]
-                send(M.MAVLink_param_set_message(ts, 1, name.encode(), v, M.MAV_PARAM_TYPE_INT32))
-            else:
-                send(M.MAVLink_param_set_message(ts, 1, name.encode(), float(value), M.MAV_PARAM_TYPE_REAL32))
+        for name, value, ptype in (("RTL_RETURN_ALT", cfg.altitude_m, "float"),
+                                   ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m), "float"),
+                                   ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s), "float"),
+                                   ("COM_OBL_RC_ACT", 4, "int32")):       # offboard lost: land
+            wire_value, wire_type = encode_param(value, ptype)             # PX4 bytewise int32
+            send(M.MAVLink_param_set_message(ts, 1, name.encode(), wire_value, wire_type))
         # only what the mission uses, at the rates it needs (the rest is bandwidth and CPU)
         for msg_id, hz in ((M.MAVLINK_MSG_ID_ATTITUDE, 20), (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20),
                            (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 0), (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 2),

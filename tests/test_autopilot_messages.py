@@ -7,6 +7,7 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from froshe_flight.mavlink.client import LockstepClient
+from froshe_flight.mavlink.parameters import encode
 from froshe_flight.modes import Px4Mode
 from froshe_flight.sitl import build_fleet
 
@@ -81,10 +82,7 @@ def test_refusals_get_px4_acks(tmp_path):
 def test_arm_refused_without_gps_fix(tmp_path):
     fleet, (c,) = _fleet(tmp_path)
     _ready(c, fleet.autopilots[0])
-    value = M.MAVLink_param_set_message(1, 1, b"SIM_GPS_BLOCK", 0.0, M.MAV_PARAM_TYPE_INT32)
-    import struct
-    value.param_value = struct.unpack("<f", struct.pack("<i", 1))[0]
-    c.send(value)
+    c.send(M.MAVLink_param_set_message(1, 1, b"SIM_GPS_BLOCK", *encode(1, "int32")))
     c.run(2.0)
     msgs = []
     ack = c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
