@@ -36,6 +36,7 @@ class World:
     obstacles: list[np.ndarray] = field(default_factory=list)
     start: tuple[float, float] = (0.0, 0.0)
     tree_height_m: float = 10.0
+    _index: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def home(self) -> tuple[float, float, float]:
@@ -51,7 +52,16 @@ class World:
         return 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
 
     def tree_index(self) -> cKDTree | None:
-        return cKDTree(self.trees[:, :2]) if len(self.trees) else None
+        """KD-tree of the trunk centres, built once per trees array."""
+        if self._index is None or self._index[0] is not self.trees:
+            self._index = (self.trees, cKDTree(self.trees[:, :2]) if len(self.trees) else None)
+        return self._index[1]
+
+    def area_geodetic(self) -> np.ndarray:
+        """The area polygon as (lat_deg, lon_deg) vertices, via the world origin."""
+        from froshe_flight.frames import GeoOrigin
+        o = GeoOrigin(*self.home)
+        return np.array([o.to_geodetic(x, y, 0.0)[:2] for x, y in self.area])
 
     def spawn_points(self, n: int, spacing_m: float = 1.5) -> list[tuple[float, float]]:
         """n start positions within 5 m of each other around the start (paper)."""

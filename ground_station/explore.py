@@ -19,7 +19,7 @@ from froshe_flight.frames import GeoOrigin
 from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import MemoryTransport
 from froshe_flight.sitl import build_world_fleet
-from froshe_flight.world import resolve
+from froshe_flight.world import collisions, resolve
 from ground_station.coordinator import Coordinator
 from ground_station.report import plot_coverage, summary_table, write_json_atomic
 from missions.guard import inflate_polygon, nearest_point_on_polygon
@@ -67,7 +67,7 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
     fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed)
     clock = fleet.clock
     origin = GeoOrigin(*world.home)
-    area_latlon = np.array([origin.to_geodetic(x, y, 0.0)[:2] for x, y in world.area])
+    area_latlon = world.area_geodetic()
     cfg = MissionConfig(altitude_m=opt.altitude_m, **_limits(opt.world, world))
     out = Path(opt.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -84,7 +84,6 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
                              explored_target=opt.explored_target, **(opt.strategy_params or {}))
     gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
                      log=log if opt.progress else (lambda s: None))
-    trees = world.tree_index()
     fence = inflate_polygon(world.area, cfg.fence_margin_m)
     fence_path = PolygonPath(fence)
     truth = {"min_clearance": math.inf, "collisions": 0, "alt_exc": 0, "fence_exc": 0.0}
@@ -109,7 +108,7 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
                 gs.abort_all()
                 aborted = True
         if clock.tick % truth_div == 0:
-            _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, tracks, cfg)
+            _sample_truth(fleet, missions, world, fence, fence_path, truth, tracks, cfg)
         if all(m.state == State.DONE for m in missions):
             break
         if t >= opt.time_cap_s and not aborted:
@@ -164,19 +163,17 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
     return record
 
 
-def _sample_truth(fleet, missions, trees, world, fence, fence_path, truth, tracks, cfg) -> None:
+def _sample_truth(fleet, missions, world, fence, fence_path, truth, tracks, cfg) -> None:
     for i, ap in enumerate(fleet.autopilots):
         n, e, d = ap._world_origin.to_ned(*ap.vehicle.dyn.geodetic_rad())
         h = -d
         if h < 0.3:
             continue                                    # on the ground
         tracks[i].append((n, e))
-        if trees is not None:
-            dist, k = trees.query((n, e))
-            clearance = dist - world.trees[k, 2]
-            truth["min_clearance"] = min(truth["min_clearance"], clearance)
-            if clearance < VEHICLE_RADIUS_M and h < world.tree_height_m:
-                truth["collisions"] += 1
+        hits, clearance = collisions(np.array([[n, e]]), world, VEHICLE_RADIUS_M)
+        truth["min_clearance"] = min(truth["min_clearance"], clearance)
+        if h < world.tree_height_m:                     # above the canopy nothing is hit
+            truth["collisions"] += hits
         if missions[i].state == State.EXPLORE and not cfg.band_m[0] - 0.05 <= h <= cfg.band_m[1] + 0.05:
             truth["alt_exc"] += 1
         if not fence_path.contains_point((n, e)):

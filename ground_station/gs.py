@@ -11,7 +11,6 @@ import signal
 import time
 from pathlib import Path
 
-import numpy as np
 
 from froshe_flight.frames import GeoOrigin
 from ground_station.coordinator import Coordinator
@@ -43,7 +42,7 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
            seed: int = 0, duration_s: float | None = None, log=print, map_every_s: float = 5.0,
            stop=None) -> dict:
     origin = GeoOrigin(*world.home)
-    area_latlon = np.array([origin.to_geodetic(x, y, 0.0)[:2] for x, y in world.area])
+    area_latlon = world.area_geodetic()
     links = [RealtimeLink(u, f"vehicle{i}") for i, u in enumerate(urls)]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
