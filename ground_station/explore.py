@@ -21,7 +21,7 @@ from froshe_flight.mavlink.transport import MemoryTransport
 from froshe_flight.sitl import build_world_fleet
 from froshe_flight.world import collisions, resolve
 from ground_station.coordinator import Coordinator
-from ground_station.report import plot_coverage, summary_table, write_json_atomic
+from ground_station.report import plot_coverage, summary_table, vehicle_entries, write_json_atomic
 from missions.guard import inflate_polygon, nearest_point_on_polygon
 from missions.link import LockstepLink
 from missions.map_picture import render_map
@@ -142,15 +142,10 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
                   "collisions": truth["collisions"], "altitude_excursions": truth["alt_exc"],
                   "max_fence_excursion_m": round(truth["fence_exc"], 3)},
     }
-    for i, m in enumerate(missions):
-        r = m.finalize_record()
-        ap = fleet.autopilots[i]
-        record["vehicles"].append({
-            "vehicle": i, "path_length_m": round(r.path_length_m, 2),
-            "mode_time_s": {k: round(v, 1) for k, v in gs.mode_time[i].items()},
-            "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
-            "final_state": m.state.value, "armed_at_end": ap.commander.armed,
-            "landed_at_end": ap.vehicle.dyn.height_agl_m() < 0.3})
+    record["vehicles"] = vehicle_entries(missions, gs.mode_time)
+    for entry, ap in zip(record["vehicles"], fleet.autopilots):      # simulation truth
+        entry["armed_at_end"] = ap.commander.armed
+        entry["landed_at_end"] = ap.vehicle.dyn.height_agl_m() < 0.3
     write_json_atomic(out / "record.json", record)
     render_map(gs.shared, out / "map.png", trees=world.trees, tracks=tracks,
                vehicles=[m.position_map for m in missions if m.position_map],

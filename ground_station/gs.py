@@ -14,7 +14,7 @@ from pathlib import Path
 
 from froshe_flight.frames import GeoOrigin
 from ground_station.coordinator import Coordinator
-from ground_station.report import plot_coverage, write_json_atomic
+from ground_station.report import plot_coverage, vehicle_entries, write_json_atomic
 from missions.link import RealtimeLink
 from missions.map_picture import render_map
 from missions.runner import Mission, MissionConfig, State
@@ -83,12 +83,8 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
                         "coverage_curve": gs.coverage_curve, "aborted": aborted, "sim_time_s": 0.0,
                         "links_lost": sorted(gs.lost)},
               "vehicles": []}
-    for i, m in enumerate(missions):
-        r = m.finalize_record()
-        record["vehicles"].append({"vehicle": i, "path_length_m": round(r.path_length_m, 2),
-                                   "mode_time_s": gs.mode_time[i], "setpoints": r.setpoints,
-                                   "scans": r.scans, "transitions": r.transitions,
-                                   "final_state": m.state.value})
+    record["vehicles"] = vehicle_entries(missions, gs.mode_time)
+    for m in missions:
         m.link.close()
     write_json_atomic(out / "record.json", record)
     render_map(gs.shared, out / "map.png", frontiers=gs.frontiers)

@@ -14,6 +14,18 @@ def write_json_atomic(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
+def vehicle_entries(missions, mode_time) -> list[dict]:
+    """The per-vehicle part of a run record, from each mission's own record."""
+    out = []
+    for i, m in enumerate(missions):
+        r = m.finalize_record()
+        out.append({"vehicle": i, "path_length_m": round(r.path_length_m, 2),
+                    "mode_time_s": {k: round(v, 1) for k, v in mode_time[i].items()},
+                    "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
+                    "final_state": m.state.value})
+    return out
+
+
 def summary_table(record: dict) -> str:
     lines = [f"{'vehicle':>7} {'path m':>8} {'collect s':>9} {'herd s':>7} {'sent':>6} {'clamped':>7} "
              f"{'refused':>7} {'final state':>12}"]
