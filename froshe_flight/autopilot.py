@@ -57,6 +57,7 @@ class Autopilot:
         self.peer_heartbeat_s: dict[str, float] = {}
         self.lidar = None
         self.last_scan = None
+        self._offboard_att: AttitudeTarget | None = None
 
     def attach_lidar(self, lidar, world_origin) -> None:
         """Publish `lidar` scans (taken from the truth pose) as OBSTACLE_DISTANCE on all links,
@@ -138,10 +139,12 @@ class Autopilot:
                 link.send(msg)
 
     def _report_rejects(self) -> None:
-        total = sum(self.rejected.values()) + sum(l.rx_bad for l in self.links)
         now = self.clock.time_s
-        if total > self._reported_rejects and now - self._last_reject_report >= 5.0:
-            bad = sum(l.rx_bad for l in self.links)
+        if now - self._last_reject_report < 5.0:
+            return                                     # at most one report per 5 s
+        bad = sum(l.rx_bad for l in self.links)
+        total = sum(self.rejected.values()) + bad
+        if total > self._reported_rejects:
             self.commander.say(WARNING, f"MAVLink rejected {total} (bad {bad}, "
                                f"target {self.rejected['target']})")
             self._reported_rejects = total
@@ -382,8 +385,6 @@ class Autopilot:
         c.offboard_setpoint(Setpoint(position=pos, velocity=sp.velocity,
                                      acceleration=sp.acceleration, yaw=sp.yaw,
                                      yaw_rate=sp.yaw_rate))
-
-    _offboard_att: AttitudeTarget | None = None
 
     def _on_set_attitude_target(self, link, msg) -> None:
         c = self.commander

@@ -54,6 +54,7 @@ class PositionController:
     def __init__(self, params: Params, dt: float):
         self.params = params
         self.dt = dt
+        self._veld_alpha = _lpf_alpha(5.0, dt)          # PX4 MPC_VELD_LP = 5 Hz
         self.reset()
 
     def reset(self) -> None:
@@ -104,7 +105,7 @@ class PositionController:
 
         # velocity PID -> acceleration setpoint (derivative on the filtered measurement)
         if self._v_prev is not None:
-            a = _lpf_alpha(5.0, dt)                       # PX4 MPC_VELD_LP = 5 Hz
+            a = self._veld_alpha
             for i in range(3):
                 self.vel_dot[i] += a * ((vel[i] - self._v_prev[i]) / dt - self.vel_dot[i])
         self._v_prev = tuple(vel)

@@ -77,4 +77,4 @@ class GridGraph:
         while node >= 0:
             cells.append(divmod(node, self.shape[1]))
             node = pred_row[node]
-        return cells[::-1] if len(cells) > 1 or cells else []
+        return cells[::-1]

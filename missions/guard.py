@@ -52,10 +52,7 @@ class SetpointGuard:
         self.dt = 1.0 / rate_hz
         self.counts = GuardCounts()
         self._last: np.ndarray | None = None
-        self.inner = self._shrunk_for_clamping()
-
-    def _shrunk_for_clamping(self) -> np.ndarray:
-        return inflate_polygon(self.poly, -0.05)
+        self.inner = inflate_polygon(self.poly, -0.05)   # clamp targets just inside the fence
 
     def check(self, pos_ned, vel_ned=(0.0, 0.0, 0.0)):
         """(position, velocity) to send, or None when refused."""

@@ -319,9 +319,9 @@ class Mission:
             self._go(State.DONE, f"vehicle left OFFBOARD (failsafe, mode {self.custom_mode})")
             return
         if self.finish_requested:
-            home_map = (self.home_local_xy()[0] + self.offset[0], self.home_local_xy()[1] + self.offset[1])
+            hn, he = self.home_local_xy()
             self._last_plan = -math.inf
-            self._home_goal = home_map
+            self._home_goal = (hn + self.offset[0], he + self.offset[1])
             self._go(State.RETURN, "exploration complete")
             return
         self._follow(now, self.target)

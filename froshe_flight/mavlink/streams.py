@@ -15,15 +15,14 @@ from froshe_flight.modes import base_mode
 
 M = mavlink
 UINT16_MAX = 65535
-S = M
 
-SENSORS_PRESENT = (S.MAV_SYS_STATUS_SENSOR_3D_GYRO | S.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                   | S.MAV_SYS_STATUS_SENSOR_3D_MAG | S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-                   | S.MAV_SYS_STATUS_SENSOR_GPS | S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-                   | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-                   | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION | S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-                   | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-                   | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_SENSOR_BATTERY)
+SENSORS_PRESENT = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                   | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                   | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                   | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                   | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                   | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY)
 
 
 def _boot_ms(ap) -> int:
@@ -42,19 +41,19 @@ def sys_status(ap):
     c, st = ap.commander, ap.vehicle.ekf.status
     health = SENSORS_PRESENT
     if not st.gps_checks_ok:
-        health &= ~S.MAV_SYS_STATUS_SENSOR_GPS
+        health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
     if not st.attitude_ok:
-        health &= ~S.MAV_SYS_STATUS_AHRS
+        health &= ~M.MAV_SYS_STATUS_AHRS
     if c.armable:
-        health |= S.MAV_SYS_STATUS_PREARM_CHECK
-    fence = S.MAV_SYS_STATUS_GEOFENCE
+        health |= M.MAV_SYS_STATUS_PREARM_CHECK
+    fence = M.MAV_SYS_STATUS_GEOFENCE
     fenced = bool(c.geofence.shapes) or ap.params["GF_MAX_HOR_DIST"] > 0 or \
         ap.params["GF_MAX_VER_DIST"] > 0
     if not c.geofence.breached:
         health |= fence
     bat = c.battery
     errors = sum(l.rx_bad for l in ap.links) & 0xFFFF
-    present = SENSORS_PRESENT | S.MAV_SYS_STATUS_PREARM_CHECK | (fence if fenced else 0)
+    present = SENSORS_PRESENT | M.MAV_SYS_STATUS_PREARM_CHECK | (fence if fenced else 0)
     return M.MAVLink_sys_status_message(
         present, SENSORS_PRESENT | (fence if fenced else 0), health, 250,
         int(bat.voltage_v * 1000), int(bat.current_a * 100), int(round(bat.remaining * 100)),
