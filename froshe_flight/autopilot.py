@@ -113,9 +113,12 @@ class Autopilot:
         yaw = self.vehicle.dyn.euler_rad()[2]
         ranges = self.lidar.scan(n, e, -d, yaw)
         self.last_scan = (self.clock.time_us, (n, e, -d, yaw), ranges)
-        for msg in obstacle_distance_messages(ranges, self.clock.time_us, self.lidar.cfg):
-            for link in self.links:
-                link.send(msg)
+        now = self.clock.time_us
+        due = [link for link in self.links if link.scan_due(now)]
+        if due:
+            for msg in obstacle_distance_messages(ranges, now, self.lidar.cfg):
+                for link in due:
+                    link.send(msg)
 
     def _send_streams(self) -> None:
         now = self.clock.time_us
@@ -293,6 +296,10 @@ class Autopilot:
 
     def _cmd_message_interval(self, link, msg_id, interval_us, *_):
         mid = int(msg_id)
+        if mid == M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE and self.lidar is not None:
+            link.set_scan_interval(None if interval_us < 0 else 0 if interval_us == 0
+                                   else max(int(interval_us), 1000), self.clock.time_us)
+            return ACCEPTED
         if mid not in streams.BUILDERS:
             return DENIED
         if interval_us < 0:
@@ -310,7 +317,13 @@ class Autopilot:
 
     def _cmd_get_message_interval(self, link, msg_id, *_):
         mid = int(msg_id)
-        link.send(M.MAVLink_message_interval_message(mid, link.intervals_us.get(mid, -1)))
+        if mid == M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE and self.lidar is not None:
+            every_scan = int(1e6 / self.lidar.cfg.rate_hz)
+            interval = link.scan_interval_us
+            interval = -1 if interval is None else max(interval, every_scan)
+        else:
+            interval = link.intervals_us.get(mid, -1)
+        link.send(M.MAVLink_message_interval_message(mid, interval))
         return ACCEPTED
 
     def _cmd_request_message(self, link, msg_id, *_):

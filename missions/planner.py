@@ -8,6 +8,7 @@ moving at the environment's speed and acceleration limits.
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -18,7 +19,12 @@ from missions.mapping import GridGeometry, OccupancyGrid
 
 
 def coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
-    """(blocked, known_free) on the coarse planning grid."""
+    """(blocked, known_free, k) on the coarse planning grid, computed once per map version."""
+    return grid.derived(("coarse_masks", plan_res_m, inflate_m),
+                        lambda: _coarse_masks(grid, plan_res_m, inflate_m))
+
+
+def _coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
     k = max(1, int(round(plan_res_m / grid.res)))
     occ = grid.occupied
     r = int(math.ceil(inflate_m / grid.res))
@@ -52,7 +58,8 @@ class PathPlanner:
         cg = _CoarseGrid(grid, k, known_free)
         for allow_unknown in (False, True):
             mask = known_free if not allow_unknown else ~blocked
-            graph = GridGraph(cg, mask, self.unknown_cost)
+            graph = grid.derived(("plan_graph", self.plan_res, self.inflate, self.unknown_cost, allow_unknown),
+                                 lambda: GridGraph(cg, mask, self.unknown_cost))
             s = graph.nearest_traversable(*map(int, cg.cell_of(*start_xy)))
             g = graph.nearest_traversable(*map(int, cg.cell_of(*goal_xy)))
             if s is None or g is None:
@@ -76,8 +83,7 @@ class PathPlanner:
         s = np.arange(follower.s, min(follower.length, follower.s + lookahead_m), cg.res * 0.5)
         if len(s) == 0:
             return False
-        pts = np.array([follower.point(x)[0] for x in s])
-        ix, iy = cg.cell_of(pts[:, 0], pts[:, 1])
+        ix, iy = cg.cell_of(*follower.points(s))
         ok = (ix >= 0) & (iy >= 0) & (ix < blocked.shape[0]) & (iy < blocked.shape[1])
         return bool(np.any(blocked[ix[ok], iy[ok]]))
 
@@ -119,9 +125,10 @@ class TrajectoryFollower:
         self.length = 0.0
 
     def set_path(self, path, keep_speed: bool = True) -> None:
-        self.path = [tuple(p) for p in path]
+        self.path = [(float(p[0]), float(p[1])) for p in path]
         seg = [math.dist(a, b) for a, b in zip(self.path, self.path[1:])]
         self.cum = np.concatenate([[0.0], np.cumsum(seg)]) if seg else np.array([0.0])
+        self._cum_list = self.cum.tolist()
         self.length = float(self.cum[-1])
         self.s = 0.0
         if not keep_speed:
@@ -140,14 +147,21 @@ class TrajectoryFollower:
             self.corner_v.append(min(v_c, self.v_max))
 
     def point(self, s: float):
+        """(x, y) at arc length s and the unit direction there."""
         if len(self.path) == 1 or self.length == 0:
             return self.path[0], (0.0, 0.0)
-        k = int(np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.path) - 2))
-        a, b = np.array(self.path[k]), np.array(self.path[k + 1])
-        seg = max(self.cum[k + 1] - self.cum[k], 1e-9)
-        u = (b - a) / seg
-        p = a + u * min(max(s - self.cum[k], 0.0), seg)
-        return (float(p[0]), float(p[1])), (float(u[0]), float(u[1]))
+        cum = self._cum_list
+        k = min(max(bisect.bisect_right(cum, s) - 1, 0), len(self.path) - 2)
+        (ax, ay), (bx, by) = self.path[k], self.path[k + 1]
+        seg = max(cum[k + 1] - cum[k], 1e-9)
+        ux, uy = (bx - ax) / seg, (by - ay) / seg
+        d = min(max(s - cum[k], 0.0), seg)
+        return (ax + ux * d, ay + uy * d), (ux, uy)
+
+    def points(self, s: np.ndarray):
+        """(x, y) arrays of the path at arc lengths `s`."""
+        xy = np.asarray(self.path)
+        return np.interp(s, self.cum, xy[:, 0]), np.interp(s, self.cum, xy[:, 1])
 
     def step(self, dt: float):
         """Advance; returns ((x, y), (vx, vy)) of the carrot."""

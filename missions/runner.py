@@ -54,6 +54,8 @@ class MissionConfig:
     fence_margin_m: float = 2.0
     obstacles: bool = True                  # forest: RTL (straight line) is unsafe
     replan_s: float = 2.0
+    scan_hz: float = 5.0                    # scans mapped per second (0.2 m apart at 1 m/s)
+    pose_hz: float = 10.0                   # ATTITUDE, LOCAL_POSITION_NED (interpolated at scans)
 
 
 @dataclass
@@ -179,7 +181,21 @@ class Mission:
 
     def _s_connect(self, now):
         if self.custom_mode is not None:
+            self._request_streams()
             self._go(State.WAIT_HEALTH, "heartbeat")
+
+    def _request_streams(self) -> None:
+        """Only what the mission uses, at the rates it needs (the rest is bandwidth and CPU)."""
+        cfg, ts = self.cfg, self.link.target_system
+        rates_hz = {M.MAVLINK_MSG_ID_ATTITUDE: cfg.pose_hz, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: cfg.pose_hz,
+                    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: cfg.scan_hz, M.MAVLINK_MSG_ID_SYS_STATUS: 1,
+                    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2,
+                    M.MAVLINK_MSG_ID_VFR_HUD: 1, M.MAVLINK_MSG_ID_GPS_RAW_INT: 1,
+                    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0, M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0,
+                    M.MAVLINK_MSG_ID_ALTITUDE: 0, M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 0}       # 0: off
+        for msg_id, hz in rates_hz.items():
+            self.link.send(M.MAVLink_command_long_message(ts, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
+                                                          1e6 / hz if hz else -1, 0, 0, 0, 0, 0))
 
     def _s_wait_health(self, now):
         if self.armable and self.home and self.origin_seen and self.pos is not None:
@@ -195,14 +211,6 @@ class Mission:
                                    ("COM_OBL_RC_ACT", 4, "int32")):       # offboard lost: land
             wire_value, wire_type = encode_param(value, ptype)             # PX4 bytewise int32
             send(M.MAVLink_param_set_message(ts, 1, name.encode(), wire_value, wire_type))
-        # only what the mission uses, at the rates it needs (the rest is bandwidth and CPU)
-        for msg_id, hz in ((M.MAVLINK_MSG_ID_ATTITUDE, 20), (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20),
-                           (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 0), (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 2),
-                           (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 0), (M.MAVLINK_MSG_ID_VFR_HUD, 1),
-                           (M.MAVLINK_MSG_ID_ALTITUDE, 0), (M.MAVLINK_MSG_ID_GPS_RAW_INT, 1),
-                           (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 0)):
-            send(M.MAVLink_command_long_message(ts, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
-                                                1e6 / hz if hz else -1, 0, 0, 0, 0, 0))
         self.builder = MapBuilder(self.grid, self.cfg.band_m, self.home[3], self.offset)
         fence_xy = inflate_polygon(self.area_xy, self.cfg.fence_margin_m)
         local = fence_xy - np.asarray(self.offset)

@@ -138,4 +138,49 @@ def test_scans_outside_the_altitude_band_are_dropped_and_counted():
     assert (b.inserted, b.dropped_band) == (0, 1)
     for m in obstacle_distance_messages(np.full(360, 3.0), 900_000, LidarConfig()):
         b.handle(m)
-    assert b.dropped_stale == 1 and not grid.known.any()
+    assert b.dropped_stale == 0                      # waits for the pose after its stamp ...
+    b.handle(M.MAVLink_local_position_ned_message(1000, 5, 5, -2.0, 0, 0, 0))
+    b.handle(M.MAVLink_attitude_message(1000, 0, 0, 0, 0, 0, 0))
+    assert b.dropped_stale == 1 and not grid.known.any()   # ... 0.9 s gap: no pose, dropped
+
+
+def test_a_scan_is_placed_at_the_pose_interpolated_at_its_stamp():
+    from froshe_flight.lidar import LidarConfig
+    from froshe_flight.mavlink.obstacle_distance import obstacle_distance_messages
+    grid = OccupancyGrid(SQUARE)
+    b = MapBuilder(grid, ground_down_m=0.0)
+    b.handle(M.MAVLink_local_position_ned_message(0, 2.0, 5.0, -2.0, 0, 0, 0))
+    b.handle(M.MAVLink_attitude_message(0, 0, 0, 0, 0, 0, 0))
+    ranges = np.full(360, np.inf)
+    ranges[0] = 3.0                                  # one return, straight ahead (north)
+    for m in obstacle_distance_messages(ranges, 50_000, LidarConfig()):
+        b.handle(m)
+    assert b.inserted == 0                           # the pose after 50 ms is not in yet
+    b.handle(M.MAVLink_local_position_ned_message(100, 3.0, 5.0, -2.0, 0, 0, 0))
+    b.handle(M.MAVLink_attitude_message(100, 0, 0, 0, 0, 0, 0))
+    assert b.inserted == 1
+    ix, iy = np.argwhere(grid.occupied)[0]
+    x, _ = grid.centre_of(ix, iy)
+    assert x == pytest.approx(2.5 + 3.0, abs=grid.res)      # from x = 2.5 m, not 2.0 or 3.0
+
+
+def test_scan_rate_is_set_over_mavlink_like_any_stream(tmp_path):
+    world = World("square", {"lat_deg": 47.397742, "lon_deg": 8.545594, "alt_m": 488.0},
+                  SQUARE * 3, np.array([[15.0, 20.0, 0.3]]), [], (15.0, 15.0), 10.0)
+    fleet = build_world_fleet(world, 1, state_dir=tmp_path)
+    c = LockstepClient.attach(fleet.sim, fleet.autopilots[0])
+
+    def scans(seconds):
+        return {m.time_usec for m in c.run(seconds) if m.get_type() == "OBSTACLE_DISTANCE"}
+    assert len(scans(2.0)) == pytest.approx(20, abs=1)                  # the LiDAR's 10 Hz
+    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
+                     200_000).result == M.MAV_RESULT_ACCEPTED
+    got = sorted(scans(4.0))
+    assert len(got) == pytest.approx(20, abs=1)                         # every second scan
+    assert set(np.diff(got).tolist()) == {200_000}
+    c.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
+                                          M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, 0, 0, 0, 0, 0, 0))
+    reply = c.wait_for("MESSAGE_INTERVAL", 1.0)
+    assert (reply.message_id, reply.interval_us) == (M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, 200_000)
+    c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, -1)
+    assert not scans(1.0)

@@ -31,6 +31,23 @@ class MavlinkLink:
         self._tlog = None
         self.intervals_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
+        self.scan_interval_us: int | None = 0      # OBSTACLE_DISTANCE: 0 every scan, None off
+        self._next_scan_us = 0
+
+    def scan_due(self, now_us: int) -> bool:
+        """Whether this scan goes out on this link (SET_MESSAGE_INTERVAL can thin scans)."""
+        interval = self.scan_interval_us
+        if interval is None or now_us < self._next_scan_us:
+            return False
+        if interval:
+            self._next_scan_us += interval               # a fixed schedule: no drift
+            if self._next_scan_us <= now_us:
+                self._next_scan_us = now_us + interval
+        return True
+
+    def set_scan_interval(self, interval_us: int | None, now_us: int) -> None:
+        self.scan_interval_us = interval_us
+        self._next_scan_us = now_us
 
     # pymavlink calls write() with each packed message
     def write(self, buf: bytes) -> None:

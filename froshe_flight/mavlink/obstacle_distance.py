@@ -37,9 +37,10 @@ def ranges_from_messages(msgs) -> tuple[np.ndarray, np.ndarray, float]:
     for m in msgs:
         inc = m.increment_f if m.increment_f > 0 else float(m.increment)
         max_range = m.max_distance / 100.0
-        for j, d in enumerate(m.distances):
-            if d == UINT16_MAX:
-                continue
-            angles.append(math.radians(m.angle_offset + j * inc))
-            ranges.append(math.inf if d > m.max_distance else d / 100.0)
-    return np.array(angles), np.array(ranges), max_range
+        d = np.asarray(m.distances, dtype=float)
+        used = d != UINT16_MAX
+        angles.append(np.radians(m.angle_offset + np.flatnonzero(used) * inc))
+        ranges.append(np.where(d[used] > m.max_distance, np.inf, d[used] / 100.0))
+    if not angles:
+        return np.array([]), np.array([]), max_range
+    return np.concatenate(angles), np.concatenate(ranges), max_range

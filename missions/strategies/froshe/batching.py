@@ -10,9 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import sklearn
 from sklearn.cluster import KMeans
 from sklearn.metrics import silhouette_score
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
+
+_THREADPOOLS = ThreadpoolController()       # inspecting the loaded libraries costs ~2 ms: once
+SILHOUETTE_SAMPLE = 300                     # silhouette is O(n^2): score k on a seeded sample
 
 
 @dataclass(frozen=True)
@@ -25,7 +29,9 @@ class Batch:
 def batch_swarm(V: np.ndarray, W: np.ndarray, n_robots: int, n_b_min: int, n_b_max: int,
                 seed: int = 0) -> list[Batch]:
     # a few hundred sheep: OpenMP threads only spin (35x slower measured on 2 cores)
-    with threadpool_limits(limits=1):
+    # inputs are ours and finite: skip scikit-learn's per-call validation (~25 % of a fit)
+    with _THREADPOOLS.limit(limits=1, user_api="openmp"), \
+            sklearn.config_context(assume_finite=True, skip_parameter_validation=True):
         return _batch_swarm(V, W, n_robots, n_b_min, n_b_max, seed)
 
 
@@ -45,7 +51,8 @@ def _batch_swarm(V, W, n_robots, n_b_min, n_b_max, seed) -> list[Batch]:
         if k == 1 or len(set(km.labels_)) < 2:
             score = -1.0 if k > 1 else -0.5
         else:
-            score = silhouette_score(V, km.labels_)
+            score = silhouette_score(V, km.labels_, sample_size=min(n, SILHOUETTE_SAMPLE),
+                                     random_state=seed)
         if score > best_score + 1e-9:
             best, best_score = km.labels_, score
     batches = []
