@@ -56,7 +56,6 @@ class Autopilot:
         self._mav_div = self.clock.divider(mavlink_rate_hz, "mavlink rate")
         self.peer_heartbeat_s: dict[str, float] = {}
         self.lidar = None
-        self.last_scan = None
         self._offboard_att: AttitudeTarget | None = None
 
     def attach_lidar(self, lidar, world_origin) -> None:
@@ -109,21 +108,23 @@ class Autopilot:
             self._send_streams()
 
     def _publish_scan(self) -> None:
+        now = self.clock.time_us
+        due = [link for link in self.links if link.scan_due(now)]
+        if not due:
+            return                                     # nobody wants this scan: not taken
         n, e, d = self._world_origin.to_ned(*self.vehicle.dyn.geodetic_rad())
         yaw = self.vehicle.dyn.euler_rad()[2]
         ranges = self.lidar.scan(n, e, -d, yaw)
-        self.last_scan = (self.clock.time_us, (n, e, -d, yaw), ranges)
-        now = self.clock.time_us
-        due = [link for link in self.links if link.scan_due(now)]
-        if due:
-            for msg in obstacle_distance_messages(ranges, now, self.lidar.cfg):
-                for link in due:
-                    link.send(msg)
+        for msg in obstacle_distance_messages(ranges, now, self.lidar.cfg):
+            for link in due:
+                link.send(msg)
 
     def _send_streams(self) -> None:
         now = self.clock.time_us
         built: dict[int, object] = {}
         for link in self.links:
+            if now < link.next_stream_us:
+                continue                               # nothing due on this link yet
             due = link.next_due_us
             for mid, interval in link.intervals_us.items():
                 if now < due[mid]:
@@ -133,6 +134,7 @@ class Autopilot:
                     built[mid] = streams.BUILDERS[mid](self)
                 if built[mid] is not None:
                     link.send(built[mid])
+            link.next_stream_us = min((due[mid] for mid in link.intervals_us), default=now + 1_000_000)
         self._report_rejects()
         c = self.commander
         while c.statustexts:
@@ -312,7 +314,7 @@ class Autopilot:
                 link.intervals_us[mid] = default
         else:
             link.intervals_us[mid] = max(int(interval_us), 1000)
-        link.next_due_us[mid] = self.clock.time_us
+        link.next_due_us[mid] = link.next_stream_us = self.clock.time_us
         return ACCEPTED
 
     def _cmd_get_message_interval(self, link, msg_id, *_):

@@ -31,6 +31,7 @@ class MavlinkLink:
         self._tlog = None
         self.intervals_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
+        self.next_stream_us = 0                    # earliest of next_due_us
         self.scan_interval_us: int | None = 0      # OBSTACLE_DISTANCE: 0 every scan, None off
         self._next_scan_us = 0
 
