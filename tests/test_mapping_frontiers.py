@@ -67,6 +67,19 @@ def test_frontier_cells_on_hand_built_grids():
     assert extract_frontiers(g) == []
 
 
+def test_unknown_pockets_inside_explored_space_are_holes_not_frontiers():
+    g = OccupancyGrid(SQUARE * 2, resolution_m=0.2, margin_m=0.0)          # 20 m x 20 m
+    g.logodds[:, :] = -1.0
+    g.logodds[40:44, 40:44] = 0.0          # a trunk's unseen inside: 0.64 m^2
+    g.logodds[60:68, 20:28] = 0.0          # an unexplored pocket: 2.56 m^2
+    g.logodds[:, 90:] = 0.0                # unexplored space beyond y = 18 m
+    cells = {tuple(c) for f in extract_frontiers(g) for c in f.cells}
+    assert not any(39 <= i <= 44 and 39 <= j <= 44 for i, j in cells)     # no ring round the hole
+    assert any(59 <= i <= 68 and 19 <= j <= 28 for i, j in cells)
+    assert {j for i, j in cells if not (59 <= i <= 68 and j < 30)} == {89}   # the edge at 18 m
+    assert any(39 <= i <= 44 and 39 <= j <= 44 for i, j in np.argwhere(frontier_mask(g, 0.0)))
+
+
 def test_pose_history_interpolates_and_refuses_stale():
     h = PoseHistory(stale_s=0.15)
     h.add_position(1_000_000, 0.0, 0.0, -2.0)

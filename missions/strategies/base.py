@@ -47,7 +47,7 @@ class Strategy:
         from scipy import ndimage
         mask = traversable_mask(grid, self.inflate_m)
         labels, _ = ndimage.label(mask, structure=np.ones((3, 3), bool))
-        out = {}
+        out, by_label = {}, {}
         nearest = None
         for r in robots:
             ix, iy = (int(np.clip(v, 0, n - 1)) for v, n in zip(grid.cell_of(*r.xy), grid.shape))
@@ -55,8 +55,10 @@ class Strategy:
                 if nearest is None:
                     _, nearest = ndimage.distance_transform_edt(~mask, return_indices=True)
                 ix, iy = int(nearest[0][ix, iy]), int(nearest[1][ix, iy])
-            lab = labels[ix, iy]
-            out[r.robot_id] = labels == lab if lab else np.zeros(grid.shape, bool)
+            lab = int(labels[ix, iy])
+            if lab not in by_label:                  # robots in one component share one mask
+                by_label[lab] = labels == lab if lab else np.zeros(grid.shape, bool)
+            out[r.robot_id] = by_label[lab]
         return out
 
     @staticmethod

@@ -16,12 +16,19 @@ from missions.strategies.froshe.params import load_params
 from missions.strategies.froshe.predator import plan
 
 
-def snap_to_reachable(grid: OccupancyGrid, reachable: np.ndarray, xy) -> tuple[float, float] | None:
-    """The centre of the reachable known-free cell nearest `xy`."""
-    ok = reachable & grid.free
-    if not ok.any():
+def snap_to_reachable(grid: OccupancyGrid, reachable: np.ndarray, xy,
+                      cache: dict | None = None) -> tuple[float, float] | None:
+    """The centre of the reachable known-free cell nearest `xy` (`cache`: one distance
+    transform per reachable mask, shared by the robots of one component)."""
+    cache = {} if cache is None else cache
+    if id(reachable) not in cache:
+        ok = reachable & grid.free
+        cache[id(reachable)] = (ndimage.distance_transform_edt(~ok, return_indices=True)[1]
+                                if ok.any() else None)
+    nearest = cache[id(reachable)]
+    if nearest is None:
         return None
-    _, (ii, jj) = ndimage.distance_transform_edt(~ok, return_indices=True)
+    ii, jj = nearest
     ix, iy = grid.cell_of(*xy)
     ix = int(np.clip(ix, 0, grid.shape[0] - 1))
     iy = int(np.clip(iy, 0, grid.shape[1] - 1))
@@ -67,7 +74,7 @@ class FroShe(Strategy):
         centroids = np.array([b.centroid for b in batches])
         weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
-        targets, modes = {}, {}
+        targets, modes, snaps = {}, {}, {}
         for r in robots:
             k = assignment.get(r.robot_id)
             if k is None:
@@ -84,7 +91,7 @@ class FroShe(Strategy):
             self._stage[r.robot_id] = stage
             self._mode[r.robot_id] = modes[r.robot_id] = pl.mode
             self._prev_batch[r.robot_id] = b.centroid
-            targets[r.robot_id] = snap_to_reachable(grid, reach[r.robot_id], pl.target)
+            targets[r.robot_id] = snap_to_reachable(grid, reach[r.robot_id], pl.target, snaps)
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
                                   "assignment": assignment, "modes": modes,
                                   "d_t": self.monitor.d_t})
