@@ -91,10 +91,14 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
     mission_div = clock.divider(50, "mission rate")
     truth_div = clock.divider(10, "truth sampling")
     wall0 = time.perf_counter()
+    spent = dict.fromkeys(("vehicles", "missions", "ground_station"), 0.0)   # wall s, for speed work
     next_print = 0.0
     aborted = False
     while True:
+        w0 = time.perf_counter()
         fleet.sim.step()
+        w1 = time.perf_counter()
+        spent["vehicles"] += w1 - w0
         t = clock.time_s
         if clock.tick % mission_div == 0:
             if opt.cut_link_of is not None and t >= opt.cut_link_at_s:
@@ -102,11 +106,10 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
                 cut[opt.cut_link_of].receive = lambda: []              # ... both ways
             for m in missions:
                 m.step()
+            w2 = time.perf_counter()
             gs.step(t)
-            if opt.abort_at_s is not None and t >= opt.abort_at_s and not aborted:
-                log(f"[gs] {t:8.2f} s  operator abort")
-                gs.abort_all()
-                aborted = True
+            spent["missions"] += w2 - w1
+            spent["ground_station"] += time.perf_counter() - w2
         if clock.tick % truth_div == 0:
             _sample_truth(fleet, missions, world, fence, fence_path, truth, tracks, cfg)
         if all(m.state == State.DONE for m in missions):
@@ -135,6 +138,8 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
                   "explored_fraction": round(gs.shared.explored_fraction(), 4),
                   "sim_time_s": round(clock.time_s, 2), "wall_time_s": round(wall, 2),
                   "real_time_factor": round(clock.time_s / wall, 1),
+                  "wall_by_part_s": {k: round(v, 2) for k, v in spent.items()}
+                  | {"truth_and_pictures": round(wall - sum(spent.values()), 2)},
                   "coverage_curve": gs.coverage_curve, "map_delta_bytes": gs.delta_bytes,
                   "links_lost": sorted(gs.lost), "aborted": aborted},
         "truth": {"coverage_reachable": round(truth_coverage(gs.shared, reachable), 4),

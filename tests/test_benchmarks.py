@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+
+import pytest
 import sys
 from pathlib import Path
 
@@ -42,3 +44,13 @@ def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
     runs = json.loads((tmp_path / "results.json").read_text())["runs"]
     assert len(runs) == 1 and runs[0]["completed"] and runs[0]["coverage"] >= 0.99
     assert (tmp_path / "boxplots.png").stat().st_size > 5_000
+
+
+def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    assert _load("explore_speed").main(["--scenario", "1:100", "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    parts_s = sum(row["wall_ms_per_sim_s"].values()) * row["sim_time_s"] / 1000
+    assert parts_s == pytest.approx(row["wall_time_s"], rel=0.05)
+    assert row["real_time_factor"] > 1.0 and row["exploration_time_s"] is not None
+    assert "RTF" in capsys.readouterr().out

@@ -45,7 +45,7 @@ def test_same_seed_same_record(tmp_path):
     def run(d):
         rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=1, seed=4,
                                          out=tmp_path / d, progress=False))
-        for k in ("wall_time_s", "real_time_factor"):
+        for k in ("wall_time_s", "real_time_factor", "wall_by_part_s"):
             rec["fleet"].pop(k)
         return rec
     assert run("a") == run("b")
