@@ -6,8 +6,6 @@ the emulated autopilot (encode) and the mission side (decode), which sees only M
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
