@@ -125,14 +125,18 @@ class TrajectoryFollower:
         self.length = 0.0
 
     def set_path(self, path, keep_speed: bool = True) -> None:
+        """Follow `path` from its start. `keep_speed` keeps only the part of the current speed
+        along the new path's first leg: a replan that turns back starts from rest instead of
+        throwing the carrot backwards at full speed while the vehicle still moves forwards."""
+        old_u = self.point(self.s)[1] if self.path and self.v > 0 else (0.0, 0.0)
         self.path = [(float(p[0]), float(p[1])) for p in path]
         seg = [math.dist(a, b) for a, b in zip(self.path, self.path[1:])]
         self.cum = np.concatenate([[0.0], np.cumsum(seg)]) if seg else np.array([0.0])
         self._cum_list = self.cum.tolist()
         self.length = float(self.cum[-1])
         self.s = 0.0
-        if not keep_speed:
-            self.v = 0.0
+        new_u = self.point(0.0)[1]
+        self.v = max(0.0, self.v * (old_u[0] * new_u[0] + old_u[1] * new_u[1])) if keep_speed else 0.0
         # speed allowed at each interior waypoint, from the turn angle there
         self.corner_s, self.corner_v = [], []
         for k in range(1, len(self.path) - 1):
