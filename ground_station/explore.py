@@ -24,7 +24,7 @@ from ground_station.coordinator import Coordinator
 from ground_station.report import plot_coverage, summary_table, vehicle_entries, write_json_atomic
 from missions.guard import inflate_polygon, nearest_point_on_polygon
 from missions.link import LockstepLink
-from missions.map_picture import render_map
+from missions.map_picture import render_live_map, render_map
 from missions.mapping import truth_coverage, truth_reachable_free
 from missions.runner import Mission, MissionConfig, State
 from missions.strategies import make_strategy
@@ -110,6 +110,10 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
             gs.step(t)
             spent["missions"] += w2 - w1
             spent["ground_station"] += time.perf_counter() - w2
+            if opt.abort_at_s is not None and t >= opt.abort_at_s and not aborted:
+                log(f"[gs] {t:8.2f} s  operator abort")
+                gs.abort_all()
+                aborted = True
         if clock.tick % truth_div == 0:
             _sample_truth(fleet, missions, world, fence, fence_path, truth, tracks, cfg)
         if all(m.state == State.DONE for m in missions):
@@ -122,9 +126,8 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
             break
         if opt.progress and t >= next_print:
             next_print = t + 30.0
-            render_map(gs.shared, out / "live_map.png", trees=world.trees, tracks=tracks,
-                       vehicles=[m.position_map for m in missions if m.position_map],
-                       frontiers=gs.frontiers, title=f"sim {t:.0f} s")
+            render_live_map(gs.shared, out / "live_map.png", frontiers=gs.frontiers,
+                            vehicles=[m.position_map for m in missions if m.position_map])
             rtf = t / max(time.perf_counter() - wall0, 1e-9)
             log(f"[gs] sim {t:7.1f} s | explored {100 * gs.shared.explored_fraction():5.1f} % | "
                 f"ETA {gs.eta_s(t):6.0f} s | {rtf:5.1f} x real time | "

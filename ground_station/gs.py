@@ -16,7 +16,7 @@ from froshe_flight.frames import GeoOrigin
 from ground_station.coordinator import Coordinator
 from ground_station.report import plot_coverage, vehicle_entries, write_json_atomic
 from missions.link import RealtimeLink
-from missions.map_picture import render_map
+from missions.map_picture import render_live_map, render_map
 from missions.runner import Mission, MissionConfig, State
 from missions.strategies import make_strategy
 
@@ -69,8 +69,8 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
                 log("\n".join(status_lines(missions, gs, now)))
             if now >= next_map:
                 next_map = now + map_every_s
-                render_map(gs.shared, out / "live_map.png", vehicles=[m.position_map for m in missions
-                                                                       if m.position_map], frontiers=gs.frontiers)
+                render_live_map(gs.shared, out / "live_map.png", frontiers=gs.frontiers,
+                                vehicles=[m.position_map for m in missions if m.position_map])
             if aborted and now - t0 > (duration_s or 0) + 120:
                 break
             time.sleep(0.01)

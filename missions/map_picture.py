@@ -1,9 +1,39 @@
-"""A picture of the map: known free / occupied / unknown, trunks, vehicles, tracks, frontiers."""
+"""Pictures of the map: known free / occupied / unknown, trunks, vehicles, tracks, frontiers.
+
+`render_map` is the report figure (axes, trunks, tracks; ~0.3 s). `render_live_map` is the
+operator's live view, a raster written straight to PNG (~10 ms), so refreshing it every few
+seconds costs the simulation nothing noticeable.
+"""
 from __future__ import annotations
 
 import numpy as np
 
 from missions.mapping import OccupancyGrid
+
+UNKNOWN, FREE, OCCUPIED = (0.55, 0.55, 0.55), (1.0, 1.0, 1.0), (0.1, 0.1, 0.1)
+FRONTIER, VEHICLE = (1.0, 0.6, 0.0), (0.9, 0.0, 0.0)
+
+
+def _raster(grid: OccupancyGrid) -> np.ndarray:
+    img = np.empty(grid.shape + (3,))
+    img[:] = UNKNOWN
+    img[grid.free] = FREE
+    img[grid.occupied] = OCCUPIED
+    return img
+
+
+def render_live_map(grid: OccupancyGrid, path, vehicles=(), frontiers=(), scale: int = 3) -> None:
+    """North-up raster: one cell = `scale` pixels, frontiers orange, vehicles red squares."""
+    from matplotlib.image import imsave
+    img = _raster(grid)
+    for f in frontiers:
+        img[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
+    half = max(1, int(round(0.4 / grid.res)))
+    for x, y in vehicles:
+        ix, iy = (int(v) for v in grid.cell_of(x, y))
+        img[max(0, ix - half):ix + half + 1, max(0, iy - half):iy + half + 1] = VEHICLE
+    img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
+    imsave(path, img, origin="lower")
 
 
 def render_map(grid: OccupancyGrid, path, trees=None, vehicles=(), tracks=(), frontiers=(),
@@ -12,9 +42,7 @@ def render_map(grid: OccupancyGrid, path, trees=None, vehicles=(), tracks=(), fr
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    img = np.full(grid.shape + (3,), 0.55)                   # unknown: grey
-    img[grid.free] = (1.0, 1.0, 1.0)
-    img[grid.occupied] = (0.1, 0.1, 0.1)
+    img = _raster(grid)
     x0, y0 = grid.origin
     x1, y1 = x0 + grid.shape[0] * grid.res, y0 + grid.shape[1] * grid.res
     fig, ax = plt.subplots(figsize=(8, 8))

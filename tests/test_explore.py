@@ -80,11 +80,11 @@ def test_guard_keeps_hostile_setpoints_off_the_link():
 
 def test_abort_mid_mission_lands_everyone_and_writes_the_record(tmp_path):
     rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=3, seed=5, out=tmp_path,
-                                     abort_at_s=35.0, progress=False))
+                                     abort_at_s=25.0, progress=False))   # explores 17-33 s
     assert rec["fleet"]["aborted"]
     for v in rec["vehicles"]:
         assert v["final_state"] == "done" and v["landed_at_end"] and not v["armed_at_end"]
-        assert any(t[2] == "abort" for t in v["transitions"])
+        assert [t[1] for t in v["transitions"] if t[2] == "abort"] == ["explore"]
     assert rec["truth"]["collisions"] == 0
     assert (tmp_path / "record.json").is_file()
 
