@@ -197,3 +197,19 @@ def test_scan_rate_is_set_over_mavlink_like_any_stream(tmp_path):
     assert (reply.message_id, reply.interval_us) == (M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, 200_000)
     c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, -1)
     assert not scans(1.0)
+
+
+def test_live_map_is_a_north_up_raster_with_frontiers_and_vehicles(tmp_path):
+    from matplotlib.image import imread
+
+    from missions.map_picture import FRONTIER, UNKNOWN, VEHICLE, render_live_map
+    g = OccupancyGrid(SQUARE, resolution_m=0.5, margin_m=0.0)            # 20 x 20 cells
+    g.logodds[:10, :] = -1.0                                               # south half known free
+    render_live_map(g, tmp_path / "live.png", vehicles=[(2.0, 5.0)], frontiers=extract_frontiers(g),
+                    scale=3)
+    img = imread(tmp_path / "live.png")[:, :, :3]
+    assert img.shape == (60, 60, 3)
+    px = lambda ix, iy: img[60 - 1 - (3 * ix + 1), 3 * iy + 1]           # noqa: E731 (row 0 = north)
+    assert np.allclose(px(4, 10), VEHICLE, atol=0.01)                      # x 2 m, y 5 m
+    assert np.allclose(px(9, 3), FRONTIER, atol=0.01)                      # the edge of the known half
+    assert np.allclose(px(15, 3), UNKNOWN, atol=0.01)
