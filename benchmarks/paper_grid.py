@@ -40,10 +40,16 @@ def main(argv=None) -> int:
     ap.add_argument("--time-cap", type=float, default=3600.0)
     ap.add_argument("--set", action="append", default=[], help="strategy.param=value override")
     ap.add_argument("--out", default="out/paper")
+    ap.add_argument("--plot", nargs="+", default=None, metavar="RESULTS_JSON",
+                    help="only redraw: the table and box plots of saved results.json files")
     args = ap.parse_args(argv)
     sets = parse_sets(args.set)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.plot:
+        runs = [r for f in args.plot for r in json.loads(Path(f).read_text())["runs"]]
+        _summarise(runs, out / "boxplots.png")
+        return 0
     results = []
     for world, area, n, strat, seed in itertools.product(args.worlds, args.areas, args.vehicles,
                                                         args.strategies, args.seeds):
@@ -59,6 +65,12 @@ def main(argv=None) -> int:
         results.append(row)
         print(json.dumps(row), flush=True)
     (out / "results.json").write_text(json.dumps({"sets": sets, "runs": results}, indent=1))
+    _summarise(results, out / "boxplots.png")
+    return 0
+
+
+def _summarise(results, plot_path) -> None:
+    """Table of medians per (world, area, UAVs, strategy) and the box plots."""
     print(f"\n{'world':7s} {'area':>6s} {'UAVs':>4s} {'strategy':9s} {'median s':>9s} {'runs':>5s} {'done':>5s}")
     groups = {}
     for r in results:
@@ -67,17 +79,21 @@ def main(argv=None) -> int:
         times = [r["exploration_time_s"] for r in rows]
         print(f"{w:7s} {a:6.0f} {n:4d} {s:9s} {statistics.median(times):9.1f} {len(rows):5d} "
               f"{sum(r['completed'] for r in rows):5d}")
-    _boxplots(groups, out / "boxplots.png")
-    return 0
+    _boxplots(groups, plot_path)
 
 
 def _boxplots(groups, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    panels = sorted({(w, a) for (w, a, _, _) in groups})
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
-    for ax, (w, a) in zip(axes[0], panels):
+    worlds = sorted({w for (w, _, _, _) in groups})
+    areas = sorted({a for (_, a, _, _) in groups})
+    fig, axes = plt.subplots(len(worlds), len(areas), figsize=(5 * len(areas), 4 * len(worlds)),
+                             squeeze=False)          # the paper's layout: a panel per world x area
+    for ax, (w, a) in zip(axes.ravel(), [(w, a) for w in worlds for a in areas]):
+        if not any(k[:2] == (w, a) for k in groups):
+            ax.set_visible(False)
+            continue
         keys = sorted(k for k in groups if k[:2] == (w, a))
         data = [[r["exploration_time_s"] for r in groups[k]] for k in keys]
         ax.boxplot(data, tick_labels=[f"{k[3]}\n{k[2]} UAV" for k in keys])

@@ -44,6 +44,13 @@ def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
     runs = json.loads((tmp_path / "results.json").read_text())["runs"]
     assert len(runs) == 1 and runs[0]["completed"] and runs[0]["coverage"] >= 0.99
     assert (tmp_path / "boxplots.png").stat().st_size > 5_000
+    capsys.readouterr()
+    assert _load("paper_grid").main(["--plot", str(tmp_path / "results.json"), str(ROOT / "docs" / "results"
+                                     / "grass-1600-heldout.json"), "--out", str(tmp_path / "again")]) == 0
+    table = capsys.readouterr().out
+    assert "grass     1600    3 froshe         18.0     3     3" in table      # the saved held-out runs
+    assert "grass      100    1 greedy" in table
+    assert (tmp_path / "again" / "boxplots.png").stat().st_size > 5_000
 
 
 def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
