@@ -78,6 +78,13 @@ class Autopilot:
         self.links.append(link)
         return link
 
+    def add_scan_link(self, transport, name: str = "lidar") -> MavlinkLink:
+        """A link that carries only the LiDAR's OBSTACLE_DISTANCE: the companion LiDAR driver's
+        own connection to the mission computer, beside the autopilot's."""
+        link = self.add_link(transport, LinkKind.ONBOARD, name)
+        link.intervals_us.clear()
+        return link
+
     def start_tlogs(self, folder: Path) -> list[Path]:
         paths = []
         for link in self.links:

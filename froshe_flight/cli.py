@@ -95,10 +95,14 @@ def _gs(args: argparse.Namespace) -> int:
     if len(urls) < 1:
         print("froshe: error: give --connect URL (once per vehicle) or --sitl N", file=sys.stderr)
         return 2
+    if len(args.scan) > len(urls):
+        print(f"froshe: error: {len(args.scan)} --scan for {len(urls)} vehicles", file=sys.stderr)
+        return 2
     world = resolve(args.world, args.area, args.seed)
     env = "forest" if len(world.trees) or world.obstacles or args.world == "forest" else "grass"
     record = run_gs(urls, world, args.strategy, Path(args.out),
-                    MissionConfig(**ENVIRONMENT_LIMITS[env]), args.seed, args.duration)
+                    MissionConfig(**ENVIRONMENT_LIMITS[env]), args.seed, args.duration,
+                    scan_urls=args.scan)
     print(f"explored {100 * record['fleet']['explored_fraction']:.1f} %; record in {args.out}/record.json")
     return 0
 
@@ -161,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     gs.add_argument("--connect", action="append", default=[],
                     help="connection string (udpin://0.0.0.0:14540, serial:///dev/ttyACM0:921600, ...)")
+    gs.add_argument("--scan", action="append", default=[],
+                    help="the i-th vehicle's separate LiDAR connection (OBSTACLE_DISTANCE from a "
+                         "companion driver); default: scans come over the vehicle link")
     gs.add_argument("--sitl", type=int, default=0,
                     help="also connect to N local `froshe sitl` instances on PX4's API ports")
     gs.add_argument("--world", default="forest", help="world file giving the area of interest and origin")

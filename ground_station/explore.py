@@ -53,6 +53,7 @@ class ExploreOptions:
     cut_link_at_s: float = 0.0              # ... at this simulated time
     abort_at_s: float | None = None         # operator abort at this simulated time
     airframes: tuple = ("x500",)
+    separate_scan_link: bool = False        # scans on a companion-LiDAR link, not the vehicle's
     strategy_params: dict | None = None     # FroShe parameter overrides / baseline settings
 
 
@@ -78,7 +79,13 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
         link = LockstepLink(ours, clock, f"mission{i}")
         if opt.tlogs:
             link.start_tlog(out / f"vehicle{i}.tlog")
-        missions.append(Mission(i, link, area_latlon, origin, cfg, log=log if opt.progress else (lambda s: None)))
+        scan = None
+        if opt.separate_scan_link:
+            lidar_side, ap_side = MemoryTransport.pair()
+            ap.add_scan_link(ap_side, f"lidar{i}")
+            scan = LockstepLink(lidar_side, clock, f"lidar{i}")
+        missions.append(Mission(i, link, area_latlon, origin, cfg, scan_link=scan,
+                                log=log if opt.progress else (lambda s: None)))
         cut[i] = ours
     strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed,
                              explored_target=opt.explored_target, **(opt.strategy_params or {}))
@@ -161,7 +168,7 @@ def run_explore(opt: ExploreOptions, log=print) -> dict:
     plot_coverage(gs.coverage_curve, out / "coverage.png")
     fleet.close()
     for m in missions:
-        m.link.close()
+        m.close()
     (out / "summary.txt").write_text(summary_table(record) + "\n")
     return record
 

@@ -40,13 +40,21 @@ def status_lines(missions, gs, now) -> list[str]:
 
 def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: MissionConfig,
            seed: int = 0, duration_s: float | None = None, log=print, map_every_s: float = 5.0,
-           stop=None) -> dict:
+           stop=None, scan_urls: list[str] | None = None) -> dict:
+    """`scan_urls[i]`, when given, is vehicle i's separate LiDAR connection (a companion
+    driver sending OBSTACLE_DISTANCE); otherwise its scans come over its vehicle link."""
     origin = GeoOrigin(*world.home)
     area_latlon = world.area_geodetic()
+    scan_urls = list(scan_urls or [])
+    if len(scan_urls) > len(urls):
+        raise ValueError(f"{len(scan_urls)} scan connections for {len(urls)} vehicles")
     links = [RealtimeLink(u, f"vehicle{i}") for i, u in enumerate(urls)]
+    scans = [RealtimeLink(u, f"lidar{i}") for i, u in enumerate(scan_urls)]
+    scans += [None] * (len(urls) - len(scans))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    missions = [Mission(i, link, area_latlon, origin, config, log=log) for i, link in enumerate(links)]
+    missions = [Mission(i, link, area_latlon, origin, config, log=log, scan_link=scan)
+                for i, (link, scan) in enumerate(zip(links, scans))]
     gs = Coordinator(missions, make_strategy(strategy_name, len(missions), seed=seed), log=log)
     stopping = {"flag": False}
     previous = signal.signal(signal.SIGINT, lambda *a: stopping.update(flag=True))
@@ -85,7 +93,7 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
               "vehicles": []}
     record["vehicles"] = vehicle_entries(missions, gs.mode_time)
     for m in missions:
-        m.link.close()
+        m.close()
     write_json_atomic(out / "record.json", record)
     render_map(gs.shared, out / "map.png", frontiers=gs.frontiers)
     plot_coverage(gs.coverage_curve, out / "coverage.png")

@@ -242,16 +242,19 @@ class MapBuilder:
         self._complete: list[tuple[int, list]] = []
         self.inserted = self.dropped_band = self.dropped_stale = 0
 
-    def handle(self, msg) -> None:
+    def handle(self, msg, scan_time_us: int | None = None) -> None:
+        """Feed one message. `scan_time_us` restamps an OBSTACLE_DISTANCE part in the vehicle's
+        boot clock (a scan from a separate LiDAR connection carries its own clock's stamp)."""
         t = msg.get_type()
         if t == "LOCAL_POSITION_NED":
             self.poses.add_position(msg.time_boot_ms * 1000, msg.x, msg.y, msg.z)
         elif t == "ATTITUDE":
             self.poses.add_yaw(msg.time_boot_ms * 1000, msg.yaw)
         elif t == "OBSTACLE_DISTANCE":
-            if self._scan_t is not None and msg.time_usec != self._scan_t:
-                self._close_scan()
-            self._scan_t = msg.time_usec
+            if self._parts and msg.time_usec != self._parts[0].time_usec:
+                self._close_scan()                   # parts of one scan share its stamp
+            if not self._parts:
+                self._scan_t = msg.time_usec if scan_time_us is None else scan_time_us
             self._parts.append(msg)
             covered = sum(len(m.distances) * (m.increment_f or m.increment) for m in self._parts)
             if covered >= 360.0 - 1e-6:

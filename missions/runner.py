@@ -70,8 +70,11 @@ class MissionRecord:
 
 class Mission:
     def __init__(self, vehicle: int, link, area_latlon: np.ndarray, map_origin: GeoOrigin,
-                 config: MissionConfig = MissionConfig(), log=print, resolution_m: float = 0.2):
+                 config: MissionConfig = MissionConfig(), log=print, resolution_m: float = 0.2,
+                 scan_link=None):
         self.vehicle, self.link, self.cfg, self.log = vehicle, link, config, log
+        self.scan_link = scan_link            # a companion LiDAR's own connection, if any
+        self._boot_offset_s: float | None = None   # our clock - the vehicle's boot clock
         self.area_latlon = np.asarray(area_latlon, dtype=float)
         self.map_origin = map_origin
         self.area_xy = np.array([map_origin.to_ned(math.radians(a), math.radians(b), map_origin.alt_m)[:2]
@@ -141,6 +144,10 @@ class Mission:
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
         elif t == "LOCAL_POSITION_NED":
+            offset = self.link.now_s() - m.time_boot_ms / 1000.0      # least-delayed sample wins
+            if self._boot_offset_s is None or offset < self._boot_offset_s or \
+                    offset - self._boot_offset_s > 1.0:              # (a jump: the vehicle rebooted)
+                self._boot_offset_s = offset
             p = (m.x, m.y, m.z)
             if self._prev_pos is not None and self.armed:
                 self.record.path_length_m += math.dist(p, self._prev_pos)
@@ -162,13 +169,23 @@ class Mission:
         elif t == "MISSION_ACK" and self.state == State.UPLOAD_FENCE:
             ok = m.type == M.MAV_MISSION_ACCEPTED
             self._go(State.ARM, "fence accepted" if ok else f"fence refused ({m.type}), continuing")
-        if self.builder is not None:
+        if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
             self.builder.handle(m)
+
+    def _handle_scan_link(self, m) -> None:
+        """OBSTACLE_DISTANCE from the separate LiDAR connection, restamped on arrival in the
+        vehicle's boot clock so it meets the poses from the vehicle link."""
+        if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None or self._boot_offset_s is None:
+            return
+        self.builder.handle(m, scan_time_us=int(round((self.link.now_s() - self._boot_offset_s) * 1e6)))
 
     # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
         for m in self.link.poll():
             self._handle(m)
+        if self.scan_link is not None:
+            for m in self.scan_link.poll():
+                self._handle_scan_link(m)
         self.cmd.tick()
         now = self.link.now_s()
         if self.abort_requested and self.state not in (State.ABORT, State.DONE, State.LAND):
@@ -188,7 +205,8 @@ class Mission:
         """Only what the mission uses, at the rates it needs (the rest is bandwidth and CPU)."""
         cfg, ts = self.cfg, self.link.target_system
         rates_hz = {M.MAVLINK_MSG_ID_ATTITUDE: cfg.pose_hz, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: cfg.pose_hz,
-                    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: cfg.scan_hz, M.MAVLINK_MSG_ID_SYS_STATUS: 1,
+                    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: cfg.scan_hz if self.scan_link is None else 0,
+                    M.MAVLINK_MSG_ID_SYS_STATUS: 1,
                     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2,
                     M.MAVLINK_MSG_ID_VFR_HUD: 1, M.MAVLINK_MSG_ID_GPS_RAW_INT: 1,
                     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0, M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0,
@@ -370,6 +388,11 @@ class Mission:
             else:
                 self.cmd.send(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         self._go(State.ABORT, why + (" -> land" if self.cfg.obstacles else " -> RTL"))
+
+    def close(self) -> None:
+        for link in (self.link, self.scan_link):
+            if link is not None:
+                link.close()
 
     def finalize_record(self) -> MissionRecord:
         g = self.guard.counts if self.guard else None

@@ -119,3 +119,15 @@ def _tiny_world(tmp_path):
     path = tmp_path / "tiny.json"
     w.save(path)
     return path
+
+
+def test_scans_can_come_over_a_separate_lidar_connection(tmp_path):
+    rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=1, seed=3, out=tmp_path,
+                                     separate_scan_link=True, progress=False))
+    _check_success(rec, 1)
+    (v,) = rec["vehicles"]
+    configured = next(t[0] for t in v["transitions"] if t[1] == "wait_health")
+    scans = v["scans"]["inserted"] + v["scans"]["dropped_band"]
+    # the LiDAR link's full 10 Hz (the vehicle link, asked for 5 Hz, now sends none)
+    assert scans == pytest.approx(10 * (rec["fleet"]["sim_time_s"] - configured), rel=0.03)
+    assert v["scans"]["dropped_stale"] == 0
