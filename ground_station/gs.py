@@ -1,7 +1,7 @@
 """`froshe gs`: the ground station against live vehicles (real X500s or `froshe sitl`).
 
 One mission per connection string, the shared map and one-to-one batch allocation, a live
-terminal view and map picture, and the final report. Ctrl-C aborts every vehicle (RTL, or
+terminal view and map picture, per-vehicle tlogs, and the final report. Ctrl-C aborts every vehicle (RTL, or
 land where obstacles make RTL unsafe) and still writes the record. Runs on wall time.
 """
 from __future__ import annotations
@@ -53,6 +53,10 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
     scans += [None] * (len(urls) - len(scans))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for i, (link, scan) in enumerate(zip(links, scans)):      # per-vehicle tlogs, as a GCS keeps
+        link.start_tlog(out / f"vehicle{i}.tlog")
+        if scan is not None:
+            scan.start_tlog(out / f"lidar{i}.tlog")
     missions = [Mission(i, link, area_latlon, origin, config, log=log, scan_link=scan)
                 for i, (link, scan) in enumerate(zip(links, scans))]
     gs = Coordinator(missions, make_strategy(strategy_name, len(missions), seed=seed), log=log)

@@ -8,6 +8,7 @@ reads the wall clock. Both give the mission the same non-blocking calls: `send`,
 """
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass
 
@@ -72,24 +73,36 @@ class RealtimeLink:
         self.mav = self.conn.mav
         self.target_system = 1
         self.name = name
+        self._tlog = None
 
     def now_s(self) -> float:
         return time.monotonic()
 
     def send(self, msg) -> None:
         self.conn.mav.send(msg)
+        self._record(msg)
 
     def poll(self) -> list:
         out = []
         while (m := self.conn.recv_match(blocking=False)) is not None:
             if m.get_type() != "BAD_DATA":
                 out.append(m)
+                self._record(m)
         return out
 
     def start_tlog(self, path) -> None:
-        self.conn.setup_logfile(str(path))              # pymavlink's timestamped .tlog
+        """Both directions, as QGC/MAVProxy .tlog: 8-byte big-endian UNIX microseconds, then
+        the packet (pymavlink's own logfile skips UDP links)."""
+        self._tlog = open(path, "wb")
+
+    def _record(self, msg) -> None:
+        if self._tlog is not None:
+            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(msg.get_msgbuf()))
 
     def close(self) -> None:
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
         self.conn.close()
 
 

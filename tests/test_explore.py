@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin
@@ -110,6 +111,12 @@ def test_mission_over_real_udp_against_sitl_reaches_waypoints_and_lands(tmp_path
     assert "explore" in states and v["final_state"] == "done"
     assert v["path_length_m"] > 2.0 and v["setpoints"]["sent"] > 20
     assert rec["fleet"]["explored_fraction"] > 0.9
+    tlog = mavutil.mavlink_connection(str(tmp_path / "out" / "vehicle0.tlog"))
+    kinds = []
+    while (m := tlog.recv_match()) is not None:
+        kinds.append(m.get_type())
+    assert kinds.count("HEARTBEAT") > 20 and "OBSTACLE_DISTANCE" in kinds     # the GS's tlog,
+    assert kinds.count("SET_POSITION_TARGET_LOCAL_NED") > 20                   # both directions
 
 
 def _tiny_world(tmp_path):
