@@ -2,9 +2,13 @@
 
 Targets are frontier cells (thinned to 1 m). Travel cost V from each robot by Dijkstra on the
 grid, normalised by its largest finite value; utility U = 1 per target. Repeatedly assign the
-(robot, target) maximising U - beta V (beta = 0.5, chosen on the 1600 m^2 forest with the
-full stack; 1 and 2 gave within a few seconds), then lower the utility of targets within sensor range L
-of the assigned one by P(d) = 1 - d / L (the chance the sensor covers them from there).
+(robot, target) maximising U - beta V, then lower the utility of targets within sensor range
+L of the assigned one by P(d) = 1 - d / L (the chance the sensor covers them from there).
+
+beta = 0.5, chosen on the 1600 m^2 forest with the full stack, seeds 0-1, 1 | 2 | 3 UAVs,
+re-checked after session 2's frontier and follower changes (exploration time, s, per seed):
+beta 0.5: 156 146 | 75 88 | 58 67; beta 1: 156 146 | 77 88 | 58 71; beta 2: 156 146 | 73 88 |
+62 59 -- within the seed spread, so the first choice stays.
 """
 from __future__ import annotations
 

@@ -1,6 +1,10 @@
 """Greedy nearest-frontier exploration (Yamauchi 1997/98): every robot heads for its nearest
 reachable frontier by path distance, with no coordination. Goals that stay unreachable or show
 no progress for `timeout_s` are blacklisted within `blacklist_radius_m` (explore_lite style).
+
+30 s / 1 m are explore_lite's defaults. Checked on the 1600 m^2 forest with the full stack,
+seeds 0-1, 1 | 2 | 3 UAVs: 30 s / 1 m, 15 s / 2 m and 60 s / 1 m all give 146 162 | 85 85 |
+61 51 s -- no goal stays unreachable long enough to be blacklisted, so the defaults stay.
 """
 from __future__ import annotations
 
