@@ -70,6 +70,17 @@ class GridGraph:
             return d.reshape(len(flat), *self.shape), pred
         return out.reshape(len(flat), *self.shape)
 
+    def route(self, start_xy, goal_xy):
+        """Shortest path between the traversable cells nearest two points (metres): (start
+        cell, goal cell, cells from one to the other, [] if unreachable), or None when either
+        point has no traversable cell at all."""
+        s = self.nearest_traversable(*map(int, self.grid.cell_of(*start_xy)))
+        g = self.nearest_traversable(*map(int, self.grid.cell_of(*goal_xy)))
+        if s is None or g is None:
+            return None
+        _, pred = self.distances([s], with_predecessors=True)
+        return s, g, self.path(pred[0], g)
+
     def path(self, pred_row: np.ndarray, goal: tuple[int, int]) -> list[tuple[int, int]]:
         """Cells from the source to `goal` along the Dijkstra predecessors ([] if unreachable)."""
         node = self.flat(*goal)

@@ -60,12 +60,10 @@ class PathPlanner:
             mask = known_free if not allow_unknown else ~blocked
             graph = grid.derived(("plan_graph", self.plan_res, self.inflate, self.unknown_cost, allow_unknown),
                                  lambda: GridGraph(cg, mask, self.unknown_cost))
-            s = graph.nearest_traversable(*map(int, cg.cell_of(*start_xy)))
-            g = graph.nearest_traversable(*map(int, cg.cell_of(*goal_xy)))
-            if s is None or g is None:
+            route = graph.route(start_xy, goal_xy)
+            if route is None:
                 continue
-            _, pred = graph.distances([s], with_predecessors=True)
-            cells = graph.path(pred[0], g)
+            s, g, cells = route
             if len(cells) >= 2 or s == g:
                 pts = [tuple(map(float, cg.centre_of(*c))) for c in cells] or [tuple(map(float, cg.centre_of(*s)))]
                 pts[0] = tuple(start_xy)

@@ -33,12 +33,10 @@ def run(world: World, strategy, n: int, max_steps: int = 400, dt: float = 1.0,
             target = d.targets.get(i)
             if target is None:
                 continue
-            start = graph.nearest_traversable(*map(int, grid.cell_of(*p)))
-            goal = graph.nearest_traversable(*map(int, grid.cell_of(*target)))
-            if start is None or goal is None:
+            route = graph.route(p, target)
+            if route is None:
                 continue
-            _, pred = graph.distances([start], with_predecessors=True)
-            cells = graph.path(pred[0], goal)
+            cells = route[2]
             budget = speed * dt
             for c in cells[1:]:
                 nxt = np.array(grid.centre_of(*c), float)
