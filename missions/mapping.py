@@ -32,6 +32,11 @@ class MapDelta:
         return self.indices.nbytes + self.values.nbytes
 
 
+def in_bounds(ix, iy, shape):
+    """Which cell indices fall inside an array of `shape`."""
+    return (ix >= 0) & (iy >= 0) & (ix < shape[0]) & (iy < shape[1])
+
+
 class GridGeometry:
     """Cells of `res` metres from `origin` (x north, y east); shared by map and planner grids."""
     origin: np.ndarray
@@ -51,7 +56,7 @@ class GridGeometry:
                 self.origin[1] + (np.asarray(iy) + 0.5) * self.res)
 
     def inside(self, ix, iy):
-        return (ix >= 0) & (iy >= 0) & (ix < self.shape[0]) & (iy < self.shape[1])
+        return in_bounds(ix, iy, self.shape)
 
 
 
@@ -147,7 +152,7 @@ class OccupancyGrid(GridGeometry):
     @staticmethod
     def _window_index(fx, fy, w: int, h: int) -> np.ndarray:
         ix, iy = np.floor(fx).astype(np.intp), np.floor(fy).astype(np.intp)
-        ok = (ix >= 0) & (iy >= 0) & (ix < w) & (iy < h)
+        ok = in_bounds(ix, iy, (w, h))
         return ix[ok] * h + iy[ok]
 
     # --- exchange -----------------------------------------------------------------------

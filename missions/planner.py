@@ -82,7 +82,7 @@ class PathPlanner:
         if len(s) == 0:
             return False
         ix, iy = cg.cell_of(*follower.points(s))
-        ok = (ix >= 0) & (iy >= 0) & (ix < blocked.shape[0]) & (iy < blocked.shape[1])
+        ok = cg.inside(ix, iy)
         return bool(np.any(blocked[ix[ok], iy[ok]]))
 
 
@@ -90,8 +90,7 @@ def _free_line(a, b, mask, cg) -> bool:
     n = int(math.ceil(math.dist(a, b) / (cg.res * 0.5))) + 1
     xs, ys = np.linspace(a[0], b[0], n), np.linspace(a[1], b[1], n)
     ix, iy = cg.cell_of(xs, ys)
-    inside = (ix >= 0) & (iy >= 0) & (ix < mask.shape[0]) & (iy < mask.shape[1])
-    return bool(inside.all() and mask[ix, iy].all())
+    return bool(cg.inside(ix, iy).all() and mask[ix, iy].all())
 
 
 def shortcut(pts, mask, cg):
