@@ -18,7 +18,7 @@ from froshe_flight.control import NAN, Setpoint
 from froshe_flight.geofence import FenceError, shapes_from_items
 from froshe_flight.mavlink.obstacle_distance import obstacle_distance_messages
 from froshe_flight.mavlink import streams
-from froshe_flight.mavlink.link import LinkKind, MavlinkLink
+from froshe_flight.mavlink.link import LinkKind, MavlinkLink, next_slot_us
 from froshe_flight.mavlink.mission import MissionServer
 from froshe_flight.mavlink.parameters import ParamServer
 from froshe_flight.modes import Px4Mode
@@ -136,7 +136,7 @@ class Autopilot:
             for mid, interval in link.intervals_us.items():
                 if now < due[mid]:
                     continue
-                due[mid] = due[mid] + interval if now - due[mid] < interval else now + interval
+                due[mid] = next_slot_us(due[mid], interval, now)
                 if mid not in built:
                     built[mid] = streams.BUILDERS[mid](self)
                 if built[mid] is not None:

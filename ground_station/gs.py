@@ -53,12 +53,12 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
     scans += [None] * (len(urls) - len(scans))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for i, (link, scan) in enumerate(zip(links, scans)):      # per-vehicle tlogs, as a GCS keeps
-        link.start_tlog(out / f"vehicle{i}.tlog")
+    missions = []
+    for i, (link, scan) in enumerate(zip(links, scans)):
+        link.start_tlog(out / f"vehicle{i}.tlog")                  # per-vehicle tlogs, as a GCS keeps
         if scan is not None:
             scan.start_tlog(out / f"lidar{i}.tlog")
-    missions = [Mission(i, link, area_latlon, origin, config, log=log, scan_link=scan)
-                for i, (link, scan) in enumerate(zip(links, scans))]
+        missions.append(Mission(i, link, area_latlon, origin, config, log=log, scan_link=scan))
     gs = Coordinator(missions, make_strategy(strategy_name, len(missions), seed=seed), log=log)
     stopping = {"flag": False}
     previous = signal.signal(signal.SIGINT, lambda *a: stopping.update(flag=True))

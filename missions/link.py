@@ -8,14 +8,13 @@ reads the wall clock. Both give the mission the same non-blocking calls: `send`,
 """
 from __future__ import annotations
 
-import struct
 import time
 from dataclasses import dataclass
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from froshe_flight.mavlink.link import LinkKind, MavlinkLink
+from froshe_flight.mavlink.link import LinkKind, MavlinkLink, tlog_entry
 
 GCS_SYSID, GCS_COMPID = 245, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 
@@ -97,7 +96,7 @@ class RealtimeLink:
 
     def _record(self, msg) -> None:
         if self._tlog is not None:
-            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(msg.get_msgbuf()))
+            self._tlog.write(tlog_entry(int(time.time() * 1e6), msg.get_msgbuf()))
 
     def close(self) -> None:
         if self._tlog is not None:

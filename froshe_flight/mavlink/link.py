@@ -11,6 +11,18 @@ from pymavlink.dialects.v20 import common as mavlink
 EPOCH_BASE_US = 1_767_225_600_000_000        # 2026-01-01T00:00:00Z
 
 
+def next_slot_us(due_us: int, interval_us: int, now_us: int) -> int:
+    """The next send time of a fixed-rate schedule just served at `now_us`: one interval on
+    (no drift), or one interval from now after a gap."""
+    nxt = due_us + interval_us
+    return nxt if nxt > now_us else now_us + interval_us
+
+
+def tlog_entry(unix_us: int, packet: bytes) -> bytes:
+    """One .tlog record as QGC and MAVProxy write it: big-endian UNIX microseconds, packet."""
+    return struct.pack(">Q", unix_us) + bytes(packet)
+
+
 class LinkKind(enum.Enum):
     NORMAL = "normal"        # GCS link (QGC, MAVProxy)
     ONBOARD = "onboard"      # API / offboard link (MAVSDK, mission computer)
@@ -41,9 +53,7 @@ class MavlinkLink:
         if interval is None or now_us < self._next_scan_us:
             return False
         if interval:
-            self._next_scan_us += interval               # a fixed schedule: no drift
-            if self._next_scan_us <= now_us:
-                self._next_scan_us = now_us + interval
+            self._next_scan_us = next_slot_us(self._next_scan_us, interval, now_us)
         return True
 
     def set_scan_interval(self, interval_us: int | None, now_us: int) -> None:
@@ -96,7 +106,7 @@ class MavlinkLink:
         self._tlog = open(path, "wb")
 
     def _record(self, buf: bytes) -> None:
-        self._tlog.write(struct.pack(">Q", EPOCH_BASE_US + self.clock.time_us) + bytes(buf))
+        self._tlog.write(tlog_entry(EPOCH_BASE_US + self.clock.time_us, buf))
 
     def close(self) -> None:
         if self._tlog is not None:
