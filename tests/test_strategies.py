@@ -20,8 +20,8 @@ from missions.strategies.froshe.estimator import clustering_force, erroneous_for
 from missions.strategies.froshe.monitor import ExplorationRateMonitor
 from missions.strategies.froshe.params import load_params
 from missions.strategies.froshe.picture import render_swarm
-from missions.strategies.froshe.predator import (COLLECTING, HERDING, collecting_pose, herding_pose,
-                                                 is_compact, plan)
+from missions.strategies.froshe.predator import (COLLECTING, HERDING, PredatorPlan, collecting_pose,
+                                                 herding_pose, is_compact, plan)
 from tests.point_robot import run
 
 P = load_params()
@@ -176,3 +176,41 @@ def test_froshe_sends_three_robots_to_different_batches(tmp_path):
         assert len(set(d.debug["assignment"].values())) == 3
     render_swarm(grid, multi[-1].debug, pos, tmp_path / "swarm.png")
     assert (tmp_path / "swarm.png").stat().st_size > 10_000
+
+
+def test_froshe_keeps_its_waypoint_until_reached_overdue_or_its_batch_moves():
+    """Re-clustering every frontier update must not make the robot dither: the plan's
+    waypoint holds while it serves the robot's allocated batch, reaching it moves on to the
+    next (P_c -> C_m), and an overdue or re-allocated plan is dropped."""
+    froshe = make_strategy("froshe", 1, seed=0)
+    V_hat = np.array([[6.0, 6.0], [7.0, 5.0], [-20.0, -20.0]])
+    labels = np.array([0, 0, 1])
+    robot = RobotState(0, (0.0, 0.0))
+
+    def commit(deadline=100.0):
+        froshe._committed[0] = PredatorPlan(COLLECTING, [(2.0, 2.0), (5.0, 5.0)], 0, deadline)
+
+    commit()
+    assert froshe._kept_plan(robot, 0, labels, V_hat, 1.0).target == (2.0, 2.0)
+    on_first = RobotState(0, (2.5, 2.2))                               # 0.54 m < reach_m 1 m
+    kept = froshe._kept_plan(on_first, 0, labels, V_hat, 2.0)
+    assert kept.target == (5.0, 5.0) and kept.stage == 1
+    assert kept.deadline == pytest.approx(2.0 + P["waypoint_slack_s"]
+                                          + math.dist((2.5, 2.2), (5, 5)) / P["waypoint_min_speed_m_s"])
+    assert froshe._kept_plan(RobotState(0, (5.2, 5.1)), 0, labels, V_hat, 3.0) is None   # done
+    commit(deadline=10.0)
+    assert froshe._kept_plan(robot, 0, labels, V_hat, 10.5) is None     # overdue
+    commit()
+    assert froshe._kept_plan(robot, 1, labels, V_hat, 1.0) is None      # robot re-allocated
+    commit()
+    far_sheep = np.array([[30.0, 30.0], [31.0, 30.0], [-20.0, -20.0]])  # nothing within L
+    assert froshe._kept_plan(robot, 0, labels, far_sheep, 1.0) is None
+
+
+def test_froshe_robot_standing_on_both_waypoints_goes_to_the_furthest_sheep():
+    froshe = make_strategy("froshe", 1, seed=0)
+    b = Batch((1.0, 0.0), 2.0, np.array([0, 1]))
+    V_hat = np.array([[1.0, 0.0], [9.0, 0.0]])
+    pl = froshe._fresh_plan(RobotState(0, (0.0, 0.0)), b,
+                            PredatorPlan(HERDING, [(0.2, 0.0), (0.0, 0.3)]), V_hat, tuple, 0.0)
+    assert pl.stage == 2 and pl.target == (9.0, 0.0)

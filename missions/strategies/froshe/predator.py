@@ -49,6 +49,7 @@ class PredatorPlan:
     mode: str
     waypoints: list                  # [first pose, final pose]
     stage: int = 0
+    deadline: float = float("inf")   # simulated s by which the current waypoint must be reached
 
     @property
     def target(self):

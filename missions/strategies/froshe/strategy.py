@@ -13,7 +13,7 @@ from missions.strategies.froshe.batching import batch_swarm
 from missions.strategies.froshe.estimator import SwarmEstimator
 from missions.strategies.froshe.monitor import ExplorationRateMonitor
 from missions.strategies.froshe.params import load_params
-from missions.strategies.froshe.predator import plan
+from missions.strategies.froshe.predator import PredatorPlan, plan
 
 
 def snap_to_reachable(grid: OccupancyGrid, reachable: np.ndarray, xy,
@@ -47,8 +47,8 @@ class FroShe(Strategy):
         self._last_frontiers_t: float | None = None
         self._last_step_t = 0.0
         self._prev_batch: dict[int, tuple[float, float]] = {}
-        self._stage: dict[int, int] = {}
         self._mode: dict[int, str] = {}
+        self._committed: dict[int, PredatorPlan] = {}
         self.seed = seed
 
     def decide(self, grid, frontiers: list[Frontier], robots: list[RobotState], t_s: float) -> Decision:
@@ -75,23 +75,66 @@ class FroShe(Strategy):
         weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
         targets, modes, snaps = {}, {}, {}
+        labels = np.empty(len(V_hat), dtype=int)
+        for j, b in enumerate(batches):
+            labels[b.members] = j
         for r in robots:
             k = assignment.get(r.robot_id)
             if k is None:
                 targets[r.robot_id] = None
+                self._committed.pop(r.robot_id, None)
                 continue
             b = batches[k]
-            pl = plan(V_hat[b.members], W[b.members], k, centroids, weights, p, self.monitor.d_t)
-            same = (self._mode.get(r.robot_id) == pl.mode and r.robot_id in self._prev_batch and
-                    np.linalg.norm(np.subtract(self._prev_batch[r.robot_id], b.centroid)) < p["f_res"] * 2)
-            stage = self._stage.get(r.robot_id, 0) if same else 0
-            if stage == 0 and np.linalg.norm(np.subtract(r.xy, pl.waypoints[0])) < p["reach_m"]:
-                stage = 1
-            pl.stage = stage
-            self._stage[r.robot_id] = stage
+            pl = self._kept_plan(r, k, labels, V_hat, t_s)
+            if pl is None:
+                snap = lambda w: snap_to_reachable(grid, reach[r.robot_id], w, snaps) or tuple(w)
+                pl = self._fresh_plan(r, b, plan(V_hat[b.members], W[b.members], k, centroids,
+                                                 weights, p, self.monitor.d_t), V_hat, snap, t_s)
+            self._committed[r.robot_id] = pl
             self._mode[r.robot_id] = modes[r.robot_id] = pl.mode
             self._prev_batch[r.robot_id] = b.centroid
-            targets[r.robot_id] = snap_to_reachable(grid, reach[r.robot_id], pl.target, snaps)
+            targets[r.robot_id] = tuple(pl.target)
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
                                   "assignment": assignment, "modes": modes,
                                   "d_t": self.monitor.d_t})
+
+    def _fresh_plan(self, r: RobotState, b, pl: PredatorPlan, V_hat, snap, t_s: float) -> PredatorPlan:
+        """Waypoints snapped to reachable free cells; a robot still on the same batch in the
+        same mode resumes at the waypoint it had reached; one already standing on its waypoint
+        moves on, and one standing on both looks at the batch's furthest sheep itself."""
+        p = self.p
+        pl.waypoints = [snap(w) for w in pl.waypoints]
+        prev = self._committed.get(r.robot_id)
+        same = (prev is not None and prev.mode == pl.mode and np.linalg.norm(
+            np.subtract(self._prev_batch[r.robot_id], b.centroid)) < p["f_res"] * 2)
+        pl.stage = min(prev.stage, 1) if same else 0
+        at = [np.linalg.norm(np.subtract(r.xy, w)) < p["reach_m"] for w in pl.waypoints]
+        if at[pl.stage]:
+            pl.stage = 1 if not at[1] else 0 if not at[0] else 2
+        if pl.stage == 2:
+            Vb = V_hat[b.members]
+            pl.waypoints.append(snap(Vb[int(np.argmax(np.linalg.norm(Vb - np.asarray(r.xy), axis=1)))]))
+        pl.deadline = self._deadline(r, pl, t_s)
+        return pl
+
+    def _deadline(self, r: RobotState, pl: PredatorPlan, t_s: float) -> float:
+        p = self.p
+        return t_s + p["waypoint_slack_s"] + float(np.linalg.norm(np.subtract(r.xy, pl.target))) \
+            / p["waypoint_min_speed_m_s"]
+
+    def _kept_plan(self, r: RobotState, k: int, labels: np.ndarray, V_hat: np.ndarray,
+                   t_s: float) -> PredatorPlan | None:
+        """The robot's current plan while it still serves its allocated batch: its waypoint
+        not yet reached nor overdue, the sheep nearest it in batch k and within L. Reaching
+        the first waypoint moves on to the next; reaching the last ends the plan."""
+        pl, p = self._committed.get(r.robot_id), self.p
+        if pl is None or len(V_hat) == 0 or t_s > pl.deadline:
+            return None
+        if np.linalg.norm(np.subtract(r.xy, pl.target)) < p["reach_m"]:
+            if pl.stage + 1 >= len(pl.waypoints):
+                return None
+            pl.stage += 1
+            pl.deadline = self._deadline(r, pl, t_s)
+        d = np.linalg.norm(V_hat - np.asarray(pl.target), axis=1)
+        j = int(np.argmin(d))
+        return pl if labels[j] == k and d[j] <= p["L"] else None
