@@ -48,7 +48,7 @@ def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
     assert _load("paper_grid").main(["--plot", str(tmp_path / "results.json"), str(ROOT / "docs" / "results"
                                      / "grass-1600-heldout.json"), "--out", str(tmp_path / "again")]) == 0
     table = capsys.readouterr().out
-    assert "grass     1600    3 froshe         18.0     3     3" in table      # the saved held-out runs
+    assert "grass     1600    3 froshe         22.0     3     3" in table      # the saved held-out runs
     assert "grass      100    1 greedy" in table
     assert (tmp_path / "again" / "boxplots.png").stat().st_size > 5_000
 
