@@ -15,6 +15,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from missions.mapping import OccupancyGrid
 
+ROUTE_BOUND_FACTOR, ROUTE_BOUND_SLACK_M = 2.0, 10.0   # first search bound: 2 x straight line + 10 m
 _STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
@@ -61,10 +62,13 @@ class GridGraph:
         ix, iy = np.clip(ix, 0, self.shape[0] - 1), np.clip(iy, 0, self.shape[1] - 1)
         return int(ii[ix, iy]), int(jj[ix, iy])
 
-    def distances(self, sources: list[tuple[int, int]], with_predecessors: bool = False):
-        """Path length (m) from each source cell to every cell (inf where unreachable)."""
+    def distances(self, sources: list[tuple[int, int]], with_predecessors: bool = False,
+                  limit: float = np.inf):
+        """Path length (m) from each source cell to every cell (inf where unreachable or
+        beyond `limit`)."""
         flat = [self.flat(*s) for s in sources]
-        out = dijkstra(self.matrix, directed=True, indices=flat, return_predecessors=with_predecessors)
+        out = dijkstra(self.matrix, directed=True, indices=flat, return_predecessors=with_predecessors,
+                       limit=limit)
         if with_predecessors:
             d, pred = out
             return d.reshape(len(flat), *self.shape), pred
@@ -78,7 +82,13 @@ class GridGraph:
         g = self.nearest_traversable(*map(int, self.grid.cell_of(*goal_xy)))
         if s is None or g is None:
             return None
-        _, pred = self.distances([s], with_predecessors=True)
+        # Search out to a bound first. With positive edge costs every cell within the bound
+        # gets the same predecessor as in a full search, so the path is the same; the full
+        # search runs only when the goal lies beyond the bound.
+        bound = ROUTE_BOUND_FACTOR * math.dist(start_xy, goal_xy) + ROUTE_BOUND_SLACK_M
+        d, pred = self.distances([s], with_predecessors=True, limit=bound)
+        if not np.isfinite(d[0][g]):
+            _, pred = self.distances([s], with_predecessors=True)
         return s, g, self.path(pred[0], g)
 
     def path(self, pred_row: np.ndarray, goal: tuple[int, int]) -> list[tuple[int, int]]:

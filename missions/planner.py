@@ -87,21 +87,43 @@ class PathPlanner:
 
 
 def _free_line(a, b, mask, cg) -> bool:
-    n = int(math.ceil(math.dist(a, b) / (cg.res * 0.5))) + 1
-    xs, ys = np.linspace(a[0], b[0], n), np.linspace(a[1], b[1], n)
+    return bool(_free_lines(a, [b], mask, cg)[0])
+
+
+def _free_lines(a, ends, mask, cg) -> np.ndarray:
+    """For each end point: the straight line from `a` stays on traversable cells, sampled every
+    half cell (the samples np.linspace(a, end, n) would give, all lines in one pass)."""
+    ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+    dist = np.array([math.dist(a, b) for b in ends])
+    n = np.ceil(dist / (cg.res * 0.5)).astype(int) + 1
+    first = np.cumsum(n) - n
+    line = np.repeat(np.arange(len(n)), n)
+    k = np.arange(n.sum()) - first[line]
+    div = np.maximum(n - 1, 1)
+    step_x, step_y = (ends[:, 0] - a[0]) / div, (ends[:, 1] - a[1]) / div
+    xs, ys = k * step_x[line] + a[0], k * step_y[line] + a[1]
+    last = first + n - 1
+    xs[last], ys[last] = ends[:, 0], ends[:, 1]
     ix, iy = cg.cell_of(xs, ys)
-    return bool(cg.inside(ix, iy).all() and mask[ix, iy].all())
+    ok = cg.inside(ix, iy)
+    ok[ok] = mask[ix[ok], iy[ok]]
+    return np.logical_and.reduceat(ok, first)
 
 
-def shortcut(pts, mask, cg):
-    """Drop waypoints the vehicle can skip in a straight traversable line."""
+def shortcut(pts, mask, cg, chunk: int = 16):
+    """Drop waypoints the vehicle can skip in a straight traversable line: from each kept
+    point, on to the furthest point in sight (tried furthest first, `chunk` lines at a time)."""
     if len(pts) <= 2:
         return pts
     out, i = [pts[0]], 0
     while i < len(pts) - 1:
-        j = len(pts) - 1
-        while j > i + 1 and not _free_line(pts[i], pts[j], mask, cg):
-            j -= 1
+        j = i + 1
+        for hi in range(len(pts) - 1, i + 1, -chunk):
+            cand = list(range(hi, max(i + 1, hi - chunk), -1))
+            free = _free_lines(pts[i], [pts[c] for c in cand], mask, cg)
+            if free.any():
+                j = cand[int(np.argmax(free))]
+                break
         out.append(pts[j])
         i = j
     return out
