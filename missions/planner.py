@@ -83,7 +83,13 @@ class PathPlanner:
             return False
         ix, iy = cg.cell_of(*follower.points(s))
         ok = cg.inside(ix, iy)
-        return bool(np.any(blocked[ix[ok], iy[ok]]))
+        hit = np.zeros(len(s), dtype=bool)
+        hit[ok] = blocked[ix[ok], iy[ok]]
+        # Inside an inflated obstacle (a thin trunk mapped late) the leg leading out is the
+        # escape, not a new obstacle: replanning it every check flipped the escape between
+        # two equally near free cells and the vehicle dithered beside the trunk.
+        escape = int(np.argmin(hit)) if hit[0] else 0
+        return bool(hit[escape:].any()) if not hit.all() else False
 
 
 def _free_line(a, b, mask, cg) -> bool:
