@@ -88,12 +88,9 @@ class PathPlanner:
         # Inside an inflated obstacle (a thin trunk mapped late) the leg leading out is the
         # escape, not a new obstacle: replanning it every check flipped the escape between
         # two equally near free cells and the vehicle dithered beside the trunk.
-        escape = int(np.argmin(hit)) if hit[0] else 0
-        return bool(hit[escape:].any()) if not hit.all() else False
-
-
-def _free_line(a, b, mask, cg) -> bool:
-    return bool(_free_lines(a, [b], mask, cg)[0])
+        if hit.all():
+            return False
+        return bool(hit[int(np.argmin(hit)):].any())     # from the first clear sample on
 
 
 def _free_lines(a, ends, mask, cg) -> np.ndarray:
