@@ -54,8 +54,7 @@ class Ekf:
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
         self._x0 = np.zeros(15)
         self._F = np.eye(15)
-        self._Q = np.zeros((15, 15))
-        self._q_key: tuple | None = None
+        self._Q: dict[tuple, np.ndarray] = {}      # process noise by (T, EKF2 noise figures)
         self._dv_ned = [0.0, 0.0, 0.0]
         self._dt_sum = 0.0
         self.origin: GeoOrigin | None = None
@@ -129,16 +128,18 @@ class Ekf:
         self._dt_sum = 0.0
 
     def _process_noise(self, T: float) -> np.ndarray:
-        """Q for a prediction over T seconds, rebuilt only when T or the EKF2 noise changes."""
+        """Q for a prediction over T seconds, built once per T and EKF2 noise figures."""
         pr = self.params
         key = (T, pr["EKF2_GYR_NOISE"], pr["EKF2_ACC_NOISE"], pr["EKF2_GYR_B_NOISE"],
                pr["EKF2_ACC_B_NOISE"])
-        if key != self._q_key:
+        Q = self._Q.get(key)
+        if Q is None:
+            if len(self._Q) > 16:            # T is a float sum: a handful of values recur
+                self._Q.clear()
             k = T * _PX4_PREDICT_S
-            self._Q = np.diag([key[1] ** 2 * k] * 3 + [key[2] ** 2 * k] * 3 + [1e-9] * 3
-                              + [key[3] ** 2 * k] * 3 + [key[4] ** 2 * k] * 3)
-            self._q_key = key
-        return self._Q
+            Q = self._Q[key] = np.diag([key[1] ** 2 * k] * 3 + [key[2] ** 2 * k] * 3 + [1e-9] * 3
+                                       + [key[3] ** 2 * k] * 3 + [key[4] ** 2 * k] * 3)
+        return Q
 
     # --- fusion -------------------------------------------------------------------------
     def fuse(self, gps: GpsFix | None = None, baro: BaroSample | None = None,
