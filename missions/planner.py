@@ -48,12 +48,36 @@ class _CoarseGrid(GridGeometry):
 
 
 class PathPlanner:
+    SHARP_TURN_DEG = 45.0
+
     def __init__(self, plan_res_m: float = 0.4, inflate_m: float = 0.6, unknown_cost: float = 4.0):
         self.plan_res = plan_res_m
         self.inflate = inflate_m
         self.unknown_cost = unknown_cost
 
-    def plan(self, grid: OccupancyGrid, start_xy, goal_xy) -> list[tuple[float, float]] | None:
+    def plan(self, grid: OccupancyGrid, start_xy, goal_xy, stop_xy=None) -> list[tuple[float, float]] | None:
+        """A path from `start_xy` to `goal_xy`, or None. `stop_xy` is where the vehicle comes to
+        rest if it brakes now (`stopping_point`): a vehicle at speed cannot turn sharply on the
+        spot, so when the path turns away from the motion by more than SHARP_TURN_DEG and
+        the straight leg to the stopping point is clear, the path runs through that point and
+        the route starts where the vehicle can actually begin it, instead of being flown with
+        the momentum carrying the vehicle sideways off it (towards whatever it passes close to)."""
+        path = self._plan(grid, start_xy, goal_xy)
+        if stop_xy is None or path is None or len(path) < 2 or \
+                math.dist(start_xy, stop_xy) <= 0.5 * self.plan_res:
+            return path
+        (ax, ay), (bx, by), (sx, sy) = start_xy, path[1], stop_xy
+        u, w = (bx - ax, by - ay), (sx - ax, sy - ay)
+        cos_turn = (u[0] * w[0] + u[1] * w[1]) / max(math.hypot(*u) * math.hypot(*w), 1e-9)
+        if cos_turn >= math.cos(math.radians(self.SHARP_TURN_DEG)):
+            return path
+        blocked, _, k = coarse_masks(grid, self.plan_res, self.inflate)
+        if not _free_lines(start_xy, [stop_xy], ~blocked, _CoarseGrid(grid, k, ~blocked))[0]:
+            return path
+        rest = self._plan(grid, stop_xy, goal_xy)
+        return path if rest is None else [tuple(map(float, start_xy))] + rest
+
+    def _plan(self, grid: OccupancyGrid, start_xy, goal_xy) -> list[tuple[float, float]] | None:
         blocked, known_free, k = coarse_masks(grid, self.plan_res, self.inflate)
         cg = _CoarseGrid(grid, k, known_free)
         for allow_unknown in (False, True):
@@ -91,6 +115,12 @@ class PathPlanner:
         if hit.all():
             return False
         return bool(hit[int(np.argmin(hit)):].any())     # from the first clear sample on
+
+
+def stopping_point(xy, v_xy, a_max: float):
+    """Where a vehicle at `xy` moving at `v_xy` stops, braking at `a_max` (d = v^2 / 2a)."""
+    k = math.hypot(*v_xy) / (2.0 * a_max)
+    return (xy[0] + v_xy[0] * k, xy[1] + v_xy[1] * k)
 
 
 def _free_lines(a, ends, mask, cg) -> np.ndarray:

@@ -21,7 +21,7 @@ from froshe_flight.mavlink.parameters import encode as encode_param
 from missions.guard import SetpointGuard, inflate_polygon
 from missions.link import CommandSender
 from missions.mapping import MapBuilder, OccupancyGrid
-from missions.planner import PathPlanner, TrajectoryFollower
+from missions.planner import PathPlanner, TrajectoryFollower, stopping_point
 
 OFFBOARD_MODE = 6 << 16
 HOLD_MODE = (4 << 16) | (3 << 24)
@@ -90,6 +90,7 @@ class Mission:
         self.guard: SetpointGuard | None = None
         self.offset = (0.0, 0.0)              # vehicle local -> map frame
         self.pos = None                       # local NED
+        self.vel_xy = (0.0, 0.0)              # local NED, horizontal
         self.yaw = 0.0
         self.home = None                      # (lat, lon, alt, local z)
         self.origin_seen = self.armable = False
@@ -152,6 +153,7 @@ class Mission:
             if self._prev_pos is not None and self.armed:
                 self.record.path_length_m += math.dist(p, self._prev_pos)
             self._prev_pos = self.pos = p
+            self.vel_xy = (m.vx, m.vy)
         elif t == "ATTITUDE":
             self.yaw = m.yaw
         elif t == "SYS_STATUS":
@@ -327,7 +329,8 @@ class Mission:
         if goal_map is not None and now - self._last_plan >= self.cfg.replan_s:
             self._last_plan = now
             start = self.position_map
-            path = self.planner.plan(self.shared or self.grid, start, goal_map)
+            stop = stopping_point(start, self.vel_xy, self.cfg.a_max_m_s2)
+            path = self.planner.plan(self.shared or self.grid, start, goal_map, stop)
             if path is None:
                 self.follower.set_path([start], keep_speed=False)
             else:

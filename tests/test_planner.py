@@ -10,7 +10,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from missions.gridgraph import GridGraph
 from missions.mapping import OccupancyGrid
-from missions.planner import PathPlanner, TrajectoryFollower, _CoarseGrid, coarse_masks, shortcut
+from missions.planner import (PathPlanner, TrajectoryFollower, _CoarseGrid, coarse_masks, shortcut,
+                              stopping_point)
 
 AREA = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
 TRUNK = (10.0, 10.0)
@@ -84,3 +85,21 @@ def test_the_leg_out_of_an_inflated_trunk_is_not_a_blocked_path():
     assert not planner.path_blocked(g, follower)
     g2 = _forest_grid(trunks=(TRUNK, (10.0, 12.5)))
     assert planner.path_blocked(g2, follower)
+
+
+def test_a_replan_at_speed_starts_its_route_where_the_vehicle_can_stop():
+    """Moving east at 1 m/s (1 m/s^2 braking), a goal to the north: the path runs 0.5 m on
+    east to the stopping point and turns there, instead of turning on the spot."""
+    g = _forest_grid(trunks=((3.0, 3.0),))
+    stop = stopping_point((10.0, 6.0), (1.0, 0.0), 1.0)
+    assert stop == (10.5, 6.0)
+    path = PathPlanner().plan(g, (10.0, 6.0), (10.0, 16.0), stop)
+    assert path[:2] == [(10.0, 6.0), (10.5, 6.0)] and math.dist(path[-1], (10.0, 16.0)) < 0.3
+    assert PathPlanner().plan(g, (10.0, 6.0), (10.0, 16.0))[1] != (10.5, 6.0)
+
+
+def test_no_detour_through_the_stopping_point_when_an_obstacle_lies_before_it():
+    g = _forest_grid(trunks=((11.0, 6.0),))                            # 0.7 m from the trunk surface
+    stop = stopping_point((10.0, 6.0), (1.0, 0.0), 1.0)
+    path = PathPlanner().plan(g, (10.0, 6.0), (10.0, 16.0), stop)
+    assert path[0] == (10.0, 6.0) and stop not in path
