@@ -21,6 +21,23 @@ _SUMMARY_LINES = {
 }
 
 
+def _number(kind, low: float, strict: bool = False):
+    """argparse type: a number above `low` (a vehicle count of 0 or a negative time cap is a
+    usage error, not a traceback later on)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a{'n integer' if kind is int else ' number'}: {text!r}")
+        if not (value > low if strict else value >= low):          # also refuses NaN
+            raise argparse.ArgumentTypeError(f"must be {'>' if strict else '>='} {low:g}, got {text}")
+        return value
+    return parse
+
+
+_COUNT, _SOME_COUNT, _POSITIVE = _number(int, 1), _number(int, 0), _number(float, 0, strict=True)
+
+
 def _fly(args: argparse.Namespace) -> int:
     from froshe_flight.fly import fly_pattern, plot_track
     from froshe_flight.settings import load_settings
@@ -119,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--pattern", choices=PATTERNS, default="square")
     fly.add_argument("--airframe", choices=available(), default="x500")
     fly.add_argument("--seed", type=int, default=0)
-    fly.add_argument("--altitude", type=float, default=2.0, help="metres above ground")
+    fly.add_argument("--altitude", type=_POSITIVE, default=2.0, help="metres above ground")
     fly.add_argument("--settings", type=Path, default=None,
                      help="TOML file overriding froshe_flight/data/simulation.toml")
     fly.add_argument("--out", default=None, help="output folder (default out/fly-PATTERN)")
@@ -128,8 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sitl = sub.add_parser("sitl", help="run N emulated PX4 vehicles on PX4 SITL's UDP ports",
                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    sitl.add_argument("--vehicles", type=int, default=1)
-    sitl.add_argument("--speed-factor", type=float, default=1.0,
+    sitl.add_argument("--vehicles", type=_COUNT, default=1)
+    sitl.add_argument("--speed-factor", type=_POSITIVE, default=1.0,
                       help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR)")
     sitl.add_argument("--home", default="47.397742,8.545594,488.0", help="LAT,LON,ALT of vehicle 0")
     sitl.add_argument("--airframe", default="x500", help="airframe, or a comma list per vehicle")
@@ -138,22 +155,22 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where each instance keeps its parameters")
     sitl.add_argument("--tlog", default=None, help="folder for per-link .tlog recordings")
     sitl.add_argument("--host", default="127.0.0.1", help="address the links bind and send to")
-    sitl.add_argument("--duration", type=float, default=None,
+    sitl.add_argument("--duration", type=_POSITIVE, default=None,
                       help="stop after this many simulated seconds (default: run until Ctrl-C)")
     sitl.add_argument("--world", default=None,
                       help="grass, forest or a world JSON file (adds the 360-degree LiDAR)")
-    sitl.add_argument("--area", type=float, default=1600, help="generated world area, m^2")
+    sitl.add_argument("--area", type=_POSITIVE, default=1600, help="generated world area, m^2")
     sitl.set_defaults(func=_sitl)
 
     ex = sub.add_parser("explore", help="the main job: UAVs explore a world with FroShe, all in lockstep",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ex.add_argument("--world", default="forest", help="grass, forest or a world JSON file")
-    ex.add_argument("--area", type=float, default=1600, help="generated world area, m^2")
-    ex.add_argument("--vehicles", type=int, default=3)
+    ex.add_argument("--area", type=_POSITIVE, default=1600, help="generated world area, m^2")
+    ex.add_argument("--vehicles", type=_COUNT, default=3)
     ex.add_argument("--strategy", choices=("froshe", "greedy", "burgard"), default="froshe")
     ex.add_argument("--airframe", default="x500", help="airframe, or a comma list per vehicle")
     ex.add_argument("--seed", type=int, default=0)
-    ex.add_argument("--time-cap", type=float, default=3600.0, help="simulated seconds")
+    ex.add_argument("--time-cap", type=_POSITIVE, default=3600.0, help="simulated seconds")
     ex.add_argument("--out", default="out/explore")
     ex.add_argument("--json", default=None, help="also write the run record here")
     ex.add_argument("--tlogs", action="store_true", help="record each vehicle's mission link")
@@ -168,13 +185,13 @@ def build_parser() -> argparse.ArgumentParser:
     gs.add_argument("--scan", action="append", default=[],
                     help="the i-th vehicle's separate LiDAR connection (OBSTACLE_DISTANCE from a "
                          "companion driver); default: scans come over the vehicle link")
-    gs.add_argument("--sitl", type=int, default=0,
+    gs.add_argument("--sitl", type=_SOME_COUNT, default=0,
                     help="also connect to N local `froshe sitl` instances on PX4's API ports")
     gs.add_argument("--world", default="forest", help="world file giving the area of interest and origin")
-    gs.add_argument("--area", type=float, default=1600)
+    gs.add_argument("--area", type=_POSITIVE, default=1600)
     gs.add_argument("--strategy", choices=("froshe", "greedy", "burgard"), default="froshe")
     gs.add_argument("--seed", type=int, default=0)
-    gs.add_argument("--duration", type=float, default=None, help="abort after this many seconds")
+    gs.add_argument("--duration", type=_POSITIVE, default=None, help="abort after this many seconds")
     gs.add_argument("--out", default="out/gs")
     gs.set_defaults(func=_gs)
     return parser
