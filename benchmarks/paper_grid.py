@@ -6,16 +6,20 @@ area, for FroShe, greedy and Burgard et al. (RESULTS, Fig. 6 layout), with box p
 
 Every run is `froshe explore` (JSBSim + EKF + emulated PX4 + missions + ground station in
 lockstep). Runs that do not reach the explored target within the cap count at the cap, as
-the paper did. `--set froshe.lambda_d=0.8` style overrides serve the tuning sweeps. Prints
-one line per run and a table of medians; writes results.json and boxplots.png.
+the paper did. `--set froshe.lambda_d=0.8` style overrides serve the tuning sweeps.
+`--jobs N` runs N simulations at once in worker processes (each run is seeded, so the
+figures are those of a sequential run; only the per-run real-time factor reflects the load).
+Prints one line per run and a table of medians; writes results.json and boxplots.png.
 """
 from __future__ import annotations
 
 import argparse
 import itertools
 import json
+import math
 import statistics
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ground_station.explore import ExploreOptions, run_explore
@@ -30,6 +34,22 @@ def parse_sets(items):
     return out
 
 
+def run_one(spec) -> dict:
+    """One `froshe explore` run of the grid, as its results row."""
+    world, area, n, strat, seed, out, time_cap, params = spec
+    rec = run_explore(ExploreOptions(world=world, area_m2=area, vehicles=n, strategy=strat, seed=seed,
+                                     out=out, time_cap_s=time_cap, progress=False,
+                                     strategy_params=params))
+    t = rec["fleet"]["exploration_time_s"]
+    clearance = rec["truth"]["min_trunk_clearance_m"]
+    return {"world": world, "area_m2": area, "vehicles": n, "strategy": strat, "seed": seed,
+            "exploration_time_s": t if t is not None else time_cap,
+            "completed": t is not None, "coverage": rec["truth"]["coverage_reachable"],
+            "collisions": rec["truth"]["collisions"],
+            "min_clearance_m": clearance if math.isfinite(clearance) else None,   # None: no trunks
+            "rtf": rec["fleet"]["real_time_factor"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--worlds", nargs="+", default=["forest"])
@@ -40,6 +60,7 @@ def main(argv=None) -> int:
     ap.add_argument("--time-cap", type=float, default=3600.0)
     ap.add_argument("--set", action="append", default=[], help="strategy.param=value override")
     ap.add_argument("--out", default="out/paper")
+    ap.add_argument("--jobs", type=int, default=1, help="simulations run at once (worker processes)")
     ap.add_argument("--plot", nargs="+", default=None, metavar="RESULTS_JSON",
                     help="only redraw: the table and box plots of saved results.json files")
     args = ap.parse_args(argv)
@@ -50,20 +71,19 @@ def main(argv=None) -> int:
         runs = [r for f in args.plot for r in json.loads(Path(f).read_text())["runs"]]
         _summarise(runs, out / "boxplots.png")
         return 0
+    specs = [(world, area, n, strat, seed, out / f"{world}-{int(area)}-{n}-{strat}-{seed}",
+              args.time_cap, sets.get(strat))
+             for world, area, n, strat, seed in itertools.product(args.worlds, args.areas, args.vehicles,
+                                                                 args.strategies, args.seeds)]
     results = []
-    for world, area, n, strat, seed in itertools.product(args.worlds, args.areas, args.vehicles,
-                                                        args.strategies, args.seeds):
-        rec = run_explore(ExploreOptions(world=world, area_m2=area, vehicles=n, strategy=strat, seed=seed,
-                                         out=out / f"{world}-{int(area)}-{n}-{strat}-{seed}",
-                                         time_cap_s=args.time_cap, progress=False,
-                                         strategy_params=sets.get(strat)))
-        t = rec["fleet"]["exploration_time_s"]
-        row = {"world": world, "area_m2": area, "vehicles": n, "strategy": strat, "seed": seed,
-               "exploration_time_s": t if t is not None else args.time_cap,
-               "completed": t is not None, "coverage": rec["truth"]["coverage_reachable"],
-               "collisions": rec["truth"]["collisions"], "rtf": rec["fleet"]["real_time_factor"]}
-        results.append(row)
-        print(json.dumps(row), flush=True)
+    pool = ProcessPoolExecutor(args.jobs) if args.jobs > 1 else None
+    try:
+        for row in (pool.map if pool else map)(run_one, specs):   # in grid order
+            results.append(row)
+            print(json.dumps(row), flush=True)
+    finally:
+        if pool:
+            pool.shutdown()
     (out / "results.json").write_text(json.dumps({"sets": sets, "runs": results}, indent=1))
     _summarise(results, out / "boxplots.png")
     return 0

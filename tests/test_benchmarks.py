@@ -38,11 +38,16 @@ def test_mapping_speed_prints_each_figure(tmp_path, capsys):
 
 
 def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
-    assert _load("paper_grid").main(["--worlds", "grass", "--areas", "100", "--vehicles", "1",
-                                     "--strategies", "greedy", "--seeds", "0", "--time-cap", "300",
-                                     "--out", str(tmp_path)]) == 0
+    grid = _load("paper_grid")
+    assert grid.main(["--worlds", "grass", "--areas", "100", "--vehicles", "1", "--strategies", "greedy",
+                      "--seeds", "0", "1", "--time-cap", "300", "--jobs", "2", "--out", str(tmp_path)]) == 0
     runs = json.loads((tmp_path / "results.json").read_text())["runs"]
-    assert len(runs) == 1 and runs[0]["completed"] and runs[0]["coverage"] >= 0.99
+    assert [r["seed"] for r in runs] == [0, 1]
+    assert all(r["completed"] and r["coverage"] >= 0.99 and r["min_clearance_m"] is None for r in runs)
+    assert grid.main(["--worlds", "grass", "--areas", "100", "--vehicles", "1", "--strategies", "greedy",
+                      "--seeds", "1", "--time-cap", "300", "--out", str(tmp_path / "one")]) == 0
+    (alone,) = json.loads((tmp_path / "one" / "results.json").read_text())["runs"]
+    assert {k: v for k, v in alone.items() if k != "rtf"} == {k: v for k, v in runs[1].items() if k != "rtf"}
     assert (tmp_path / "boxplots.png").stat().st_size > 5_000
     capsys.readouterr()
     assert _load("paper_grid").main(["--plot", str(tmp_path / "results.json"), str(ROOT / "docs" / "results"
