@@ -47,6 +47,8 @@ def run_one(spec) -> dict:
             "completed": t is not None, "coverage": rec["truth"]["coverage_reachable"],
             "collisions": rec["truth"]["collisions"],
             "min_clearance_m": clearance if math.isfinite(clearance) else None,   # None: no trunks
+            "fence_excursion_m": rec["truth"]["max_fence_excursion_m"],
+            "altitude_excursions": rec["truth"]["altitude_excursions"],
             "rtf": rec["fleet"]["real_time_factor"]}
 
 

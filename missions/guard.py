@@ -64,8 +64,15 @@ class SetpointGuard:
         v = np.array(vel_ned, dtype=float)
         clamped = False
         if not self.path.contains_point(p[:2]):
+            outside = p[:2].copy()
             p[:2] = nearest_point_on_polygon(self.inner, p[:2])
             clamped = True
+            # a target held on the fence with a velocity through it would be flown through it
+            # (PX4 adds the feed-forward to the position loop): drop the outward component
+            n = outside - p[:2]
+            out_speed = float(np.dot(v[:2], n))
+            if out_speed > 0.0:
+                v[:2] -= n * out_speed / float(np.dot(n, n))
         lo_d, hi_d = self.ground - self.band[1], self.ground - self.band[0]
         if not lo_d <= p[2] <= hi_d:
             p[2] = min(max(p[2], lo_d), hi_d)

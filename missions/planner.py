@@ -59,7 +59,8 @@ class PathPlanner:
         """A path from `start_xy` to `goal_xy`, or None. `stop_xy` is where the vehicle comes to
         rest if it brakes now (`stopping_point`): a vehicle at speed cannot turn sharply on the
         spot, so when the path turns away from the motion by more than SHARP_TURN_DEG and
-        the straight leg to the stopping point is clear, the path runs through that point and
+        the straight leg to the stopping point is clear and inside the area of interest (the
+        fence lies beyond it), the path runs through that point and
         the route starts where the vehicle can actually begin it, instead of being flown with
         the momentum carrying the vehicle sideways off it (towards whatever it passes close to)."""
         path = self._plan(grid, start_xy, goal_xy)
@@ -72,8 +73,9 @@ class PathPlanner:
         if cos_turn >= math.cos(math.radians(self.SHARP_TURN_DEG)):
             return path
         blocked, _, k = coarse_masks(grid, self.plan_res, self.inflate)
-        if not _free_lines(start_xy, [stop_xy], ~blocked, _CoarseGrid(grid, k, ~blocked))[0]:
-            return path
+        if not (_free_lines(start_xy, [stop_xy], ~blocked, _CoarseGrid(grid, k, ~blocked))[0]
+                and _free_lines(start_xy, [stop_xy], grid.area_mask, grid)[0]):
+            return path                    # an obstacle, or the edge of the area, comes first
         rest = self._plan(grid, stop_xy, goal_xy)
         return path if rest is None else [tuple(map(float, start_xy))] + rest
 

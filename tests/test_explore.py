@@ -79,6 +79,19 @@ def test_guard_keeps_hostile_setpoints_off_the_link():
         assert -4.0 <= s.z <= -1.0 and math.hypot(s.vx, s.vy) <= 1.0 + 1e-9
 
 
+def test_a_target_clamped_to_the_fence_keeps_no_velocity_through_it():
+    """PX4 adds the velocity feed-forward to its position loop: held on the fence with 1 m/s
+    outwards, the vehicle would settle beyond it. The tangential part stays."""
+    from missions.guard import inflate_polygon
+    area = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
+    guard = SetpointGuard(inflate_polygon(area, 2.0), 0.0, (1.0, 4.0), 1.0, 1.0)
+    guard.reset_to((21.5, 10.0, -2.0))
+    (x, y, _), (vx, vy, _) = guard.check((22.5, 10.0, -2.0), (0.6, 0.8, 0.0))
+    assert x < 22.0 and y == 10.0 and vx == 0.0 and vy == 0.8 and guard.counts.clamped == 1
+    _, (vx, vy, _) = guard.check((22.5, 10.0, -2.0), (-0.6, 0.8, 0.0))   # already heading back in
+    assert (vx, vy) == (-0.6, 0.8)
+
+
 def test_abort_mid_mission_lands_everyone_and_writes_the_record(tmp_path):
     rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=3, seed=5, out=tmp_path,
                                      abort_at_s=25.0, progress=False))   # explores 17-33 s
