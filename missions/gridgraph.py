@@ -15,7 +15,9 @@ from scipy.sparse.csgraph import dijkstra
 
 from missions.mapping import OccupancyGrid
 
-ROUTE_BOUND_FACTOR, ROUTE_BOUND_SLACK_M = 2.0, 10.0   # first search bound: 2 x straight line + 10 m
+# Search bounds tried in turn (factor x straight line + slack m), then the whole graph: most
+# routes are within 1.3 x the straight line, and the cost of a search grows with its area.
+ROUTE_BOUNDS = ((1.3, 2.0), (2.0, 10.0))
 _STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
@@ -83,13 +85,13 @@ class GridGraph:
         if s is None or g is None:
             return None
         # Search out to a bound first. With positive edge costs every cell within the bound
-        # gets the same predecessor as in a full search, so the path is the same; the full
+        # gets the same predecessor as in a full search, so the path is the same; a wider
         # search runs only when the goal lies beyond the bound.
-        bound = ROUTE_BOUND_FACTOR * math.dist(start_xy, goal_xy) + ROUTE_BOUND_SLACK_M
-        d, pred = self.distances([s], with_predecessors=True, limit=bound)
-        if not np.isfinite(d[0][g]):
-            _, pred = self.distances([s], with_predecessors=True)
-        return s, g, self.path(pred[0], g)
+        straight = math.dist(start_xy, goal_xy)
+        for limit in [factor * straight + slack for factor, slack in ROUTE_BOUNDS] + [np.inf]:
+            d, pred = self.distances([s], with_predecessors=True, limit=limit)
+            if np.isfinite(d[0][g]) or limit == np.inf:
+                return s, g, self.path(pred[0], g)
 
     def path(self, pred_row: np.ndarray, goal: tuple[int, int]) -> list[tuple[int, int]]:
         """Cells from the source to `goal` along the Dijkstra predecessors ([] if unreachable)."""
