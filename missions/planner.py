@@ -56,13 +56,14 @@ class PathPlanner:
         self.unknown_cost = unknown_cost
 
     def plan(self, grid: OccupancyGrid, start_xy, goal_xy, stop_xy=None) -> list[tuple[float, float]] | None:
-        """A path from `start_xy` to `goal_xy`, or None. `stop_xy` is where the vehicle comes to
-        rest if it brakes now (`stopping_point`): a vehicle at speed cannot turn sharply on the
-        spot, so when the path turns away from the motion by more than SHARP_TURN_DEG and
-        the straight leg to the stopping point is clear and inside the area of interest (the
-        fence lies beyond it), the path runs through that point and
-        the route starts where the vehicle can actually begin it, instead of being flown with
-        the momentum carrying the vehicle sideways off it (towards whatever it passes close to)."""
+        """A path from `start_xy` to `goal_xy`, or None.
+
+        `stop_xy` is where the vehicle comes to rest if it brakes now (`stopping_point`). A
+        vehicle at speed cannot turn sharply on the spot: when the path turns away from the
+        motion by more than SHARP_TURN_DEG, and the straight leg to the stopping point is clear
+        and inside the area of interest (the fence lies beyond it), the path runs through that
+        point and is routed on from there, instead of being flown with the momentum carrying
+        the vehicle sideways off it, towards whatever it passes close to."""
         path = self._plan(grid, start_xy, goal_xy)
         if stop_xy is None or path is None or len(path) < 2 or \
                 math.dist(start_xy, stop_xy) <= 0.5 * self.plan_res:
