@@ -39,7 +39,14 @@ class Airframe:
     km_m: float
     omega_max_rad_s: float
     rotors: tuple[Rotor, ...]
+    propeller_radius_m: float = 0.0
     param_defaults: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def tip_radius_m(self) -> float:
+        """Horizontal reach of the rotor tips from the centre (what touches a trunk first)."""
+        return max(math.hypot(r.position_frd_m[0], r.position_frd_m[1]) for r in self.rotors) \
+            + self.propeller_radius_m
 
     @property
     def max_thrust_per_rotor_n(self) -> float:
@@ -177,6 +184,9 @@ def load_airframe(name: str) -> Airframe:
     if not isinstance(defaults, dict):
         raise ModelError(f"{meta_path}: param_defaults must be a table")
     physics = parse_model(folder / f"{meta['model']}.xml")
+    prop_r = meta.get("propeller_radius_m", 0.0)
+    if isinstance(prop_r, bool) or not isinstance(prop_r, (int, float)) or not 0 <= prop_r < 2:
+        raise ModelError(f"{meta_path}: propeller_radius_m must be a number in metres (0..2)")
     return Airframe(name=meta["name"], description=meta.get("description", ""),
                     mav_type=int(meta["mav_type"]), model=meta["model"],
-                    param_defaults=dict(defaults), **physics)
+                    propeller_radius_m=float(prop_r), param_defaults=dict(defaults), **physics)

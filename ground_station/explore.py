@@ -33,7 +33,6 @@ ENVIRONMENT_LIMITS = {                     # paper, RESULTS/Setup: (v, a) horizo
     "forest": dict(v_max_m_s=1.0, a_max_m_s2=1.0, v_z_m_s=1.0, obstacles=True),
     "grass": dict(v_max_m_s=4.0, a_max_m_s2=2.0, v_z_m_s=2.0, obstacles=False),
 }
-VEHICLE_RADIUS_M = 0.35                    # X500 rotor tips: 0.246 m arm + 0.127 m propeller
 
 
 @dataclass
@@ -180,7 +179,7 @@ def _sample_truth(fleet, missions, world, fence, fence_path, truth, tracks, cfg)
         if h < 0.3:
             continue                                    # on the ground
         tracks[i].append((n, e))
-        hits, clearance = collisions(np.array([[n, e]]), world, VEHICLE_RADIUS_M)
+        hits, clearance = collisions(np.array([[n, e]]), world, ap.vehicle.airframe.tip_radius_m)
         truth["min_clearance"] = min(truth["min_clearance"], clearance)
         if h < world.tree_height_m:                     # above the canopy nothing is hit
             truth["collisions"] += hits

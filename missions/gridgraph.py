@@ -21,14 +21,27 @@ ROUTE_BOUNDS = ((1.3, 2.0), (2.0, 10.0))
 _STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
-def traversable_mask(grid: OccupancyGrid, inflate_m: float, allow_unknown: bool = False) -> np.ndarray:
+# Obstacle inflation for planning and reachability: the X500's rotor tips reach 0.386 m
+# (vehicle_models/aircraft/x500/airframe.toml), plus 0.3 m for what the map and the tracking
+# miss -- a thin trunk's mapped cell lies up to a half cell diagonal (0.14 m) from its surface,
+# and the vehicle strays ~0.1 m off a turning path.
+INFLATE_M = 0.7
+
+
+def inflated_occupancy(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:
+    """Cells whose centre lies within `inflate_m` of an occupied cell's centre (a true disk
+    in metres, not rounded up to whole cells)."""
     occ = grid.occupied
-    r = int(math.ceil(inflate_m / grid.res))
+    r = int(math.floor(inflate_m / grid.res))
     if r > 0 and occ.any():
         yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) <= r * r)
-    ok = ~occ & (grid.free | (allow_unknown & ~grid.known))
-    return ok
+        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) * grid.res ** 2 <= inflate_m ** 2 + 1e-9)
+    return occ
+
+
+def traversable_mask(grid: OccupancyGrid, inflate_m: float, allow_unknown: bool = False) -> np.ndarray:
+    occ = inflated_occupancy(grid, inflate_m)
+    return ~occ & (grid.free | (allow_unknown & ~grid.known))
 
 
 class GridGraph:

@@ -12,9 +12,8 @@ import bisect
 import math
 
 import numpy as np
-from scipy import ndimage
 
-from missions.gridgraph import GridGraph
+from missions.gridgraph import INFLATE_M, GridGraph, inflated_occupancy
 from missions.mapping import GridGeometry, OccupancyGrid
 
 
@@ -26,11 +25,7 @@ def coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
 
 def _coarse_masks(grid: OccupancyGrid, plan_res_m: float, inflate_m: float):
     k = max(1, int(round(plan_res_m / grid.res)))
-    occ = grid.occupied
-    r = int(math.ceil(inflate_m / grid.res))
-    if r > 0 and occ.any():
-        yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) <= r * r)
+    occ = inflated_occupancy(grid, inflate_m)
     nx, ny = grid.shape[0] // k, grid.shape[1] // k
     o = occ[:nx * k, :ny * k].reshape(nx, k, ny, k).any(axis=(1, 3))
     f = grid.free[:nx * k, :ny * k].reshape(nx, k, ny, k).all(axis=(1, 3))
@@ -50,7 +45,7 @@ class _CoarseGrid(GridGeometry):
 class PathPlanner:
     SHARP_TURN_DEG = 45.0
 
-    def __init__(self, plan_res_m: float = 0.4, inflate_m: float = 0.6, unknown_cost: float = 4.0):
+    def __init__(self, plan_res_m: float = 0.4, inflate_m: float = INFLATE_M, unknown_cost: float = 4.0):
         self.plan_res = plan_res_m
         self.inflate = inflate_m
         self.unknown_cost = unknown_cost

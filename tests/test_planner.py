@@ -8,7 +8,7 @@ import math
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from missions.gridgraph import GridGraph
+from missions.gridgraph import INFLATE_M, GridGraph, inflated_occupancy
 from missions.mapping import OccupancyGrid
 from missions.planner import (PathPlanner, TrajectoryFollower, _CoarseGrid, coarse_masks, shortcut,
                               stopping_point)
@@ -34,13 +34,13 @@ def test_planned_path_keeps_the_inflation_clearance_around_a_trunk():
     s = np.linspace(0, 1, 400)
     clearance = min(math.dist((a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t), TRUNK) - 0.3
                     for a, b in zip(path, path[1:]) for t in s)
-    assert clearance >= 0.6 - 0.2                                       # inflation, minus one cell
+    assert clearance >= INFLATE_M - 0.2                                 # inflation, minus one cell
 
 
 def test_bounded_dijkstra_gives_the_full_search_path():
     rng = np.random.default_rng(0)
     g = _forest_grid(trunks=[tuple(p) for p in rng.uniform(2, 18, (25, 2))])
-    blocked, known_free, k = coarse_masks(g, 0.4, 0.6)
+    blocked, known_free, k = coarse_masks(g, 0.4, INFLATE_M)
     graph = GridGraph(_CoarseGrid(g, k, known_free), known_free)
     cells = np.argwhere(known_free)
     for _ in range(40):
@@ -69,7 +69,7 @@ def _shortcut_reference(pts, mask, cg):
 def test_batched_line_of_sight_shortcut_equals_the_plain_loop():
     rng = np.random.default_rng(1)
     g = _forest_grid(trunks=[tuple(p) for p in rng.uniform(2, 18, (30, 2))])
-    blocked, known_free, k = coarse_masks(g, 0.4, 0.6)
+    blocked, known_free, k = coarse_masks(g, 0.4, INFLATE_M)
     cg = _CoarseGrid(g, k, known_free)
     for _ in range(30):
         pts = [tuple(p) for p in rng.uniform(-1, 21, (int(rng.integers(3, 40)), 2))]
@@ -103,3 +103,15 @@ def test_no_detour_through_the_stopping_point_when_an_obstacle_lies_before_it():
     stop = stopping_point((10.0, 6.0), (1.0, 0.0), 1.0)
     path = PathPlanner().plan(g, (10.0, 6.0), (10.0, 16.0), stop)
     assert path[0] == (10.0, 6.0) and stop not in path
+
+
+def test_inflation_is_a_disk_in_metres():
+    """0.7 m around one occupied cell of 0.2 m: centre offsets up to 3.5 cells, so (3, 1)
+    (0.63 m) is inflated and (3, 2) (0.72 m) is not -- not rounded up to a 4-cell disk."""
+    g = _forest_grid(trunks=())
+    g.logodds[50, 50] = 2.0
+    occ = inflated_occupancy(g, 0.7)
+    assert occ[53, 51] and occ[50, 53] and not occ[53, 52] and not occ[50, 54]
+    cx, cy = g.cell_centres()
+    d = np.hypot(cx - cx[50, 50], cy - cy[50, 50])
+    assert occ[d <= 0.7].all() and not occ[d > 0.7 + 1e-6].any()

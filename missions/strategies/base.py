@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from missions.frontiers import Frontier
-from missions.gridgraph import GridGraph, traversable_mask
+from missions.gridgraph import INFLATE_M, GridGraph, traversable_mask
 from missions.mapping import OccupancyGrid
 
 
@@ -26,7 +26,7 @@ class Decision:
 
 class Strategy:
     name = "strategy"
-    inflate_m = 0.5                 # vehicle radius + margin used when judging reachability
+    inflate_m = INFLATE_M           # reachable = where the planner can fly
 
     def __init__(self, n_robots: int, seed: int = 0, explored_target: float = 0.99):
         self.n_robots = n_robots
