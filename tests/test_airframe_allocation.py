@@ -23,6 +23,7 @@ def test_f550_figures_come_from_the_model():
     arms = [math.hypot(*r.position_frd_m[:2]) for r in a.rotors]
     assert len(a.rotors) == 6 and arms == pytest.approx([0.27] * 6, abs=1e-4)
     assert [r.spin for r in a.rotors] == [1, -1, 1, -1, 1, -1]
+    assert a.tip_radius_m == pytest.approx(0.27 + 0.11, abs=1e-4)
 
 
 def test_x500_figures_come_from_the_model():
@@ -35,6 +36,7 @@ def test_x500_figures_come_from_the_model():
     assert [r.spin for r in a.rotors] == [1, 1, -1, -1]
     assert all(r.axis_frd == (0.0, 0.0, -1.0) for r in a.rotors)
     assert a.hover_thrust_norm == pytest.approx(0.592, abs=1e-3)
+    assert a.tip_radius_m == pytest.approx(0.386, abs=1e-3)      # gz x500_base rotor tips
 
 
 def _variant(tmp_path, old, new):
