@@ -69,7 +69,8 @@ class PathPlanner:
         if cos_turn >= math.cos(math.radians(self.SHARP_TURN_DEG)):
             return path
         blocked, _, k = coarse_masks(grid, self.plan_res, self.inflate)
-        if not (_free_lines(start_xy, [stop_xy], ~blocked, _CoarseGrid(grid, k, ~blocked))[0]
+        clear = ~blocked
+        if not (_free_lines(start_xy, [stop_xy], clear, _CoarseGrid(grid, k, clear))[0]
                 and _free_lines(start_xy, [stop_xy], grid.area_mask, grid)[0]):
             return path                    # an obstacle, or the edge of the area, comes first
         rest = self._plan(grid, stop_xy, goal_xy)
