@@ -1,12 +1,14 @@
 """Pictures of the map: known free / occupied / unknown, trunks, vehicles, tracks, frontiers.
 
 `render_map` is the report figure (axes, trunks, tracks; ~0.3 s). `render_live_map` is the
-operator's live view, a raster written straight to PNG (~10 ms), so refreshing it every few
-seconds costs the simulation nothing noticeable.
+operator's live view: 8-bit cells scaled and written by Pillow with fast compression (~10 ms
+for 6400 m^2, where matplotlib's imsave took 100 ms and 0.6 s to import on the first
+refresh), so refreshing it every few seconds costs the simulation nothing noticeable.
 """
 from __future__ import annotations
 
 import numpy as np
+from PIL import Image
 
 from missions.mapping import OccupancyGrid
 
@@ -14,26 +16,30 @@ UNKNOWN, FREE, OCCUPIED = (0.55, 0.55, 0.55), (1.0, 1.0, 1.0), (0.1, 0.1, 0.1)
 FRONTIER, VEHICLE = (1.0, 0.6, 0.0), (0.9, 0.0, 0.0)
 
 
-def _raster(grid: OccupancyGrid) -> np.ndarray:
-    img = np.empty(grid.shape + (3,))
-    img[:] = UNKNOWN
-    img[grid.free] = FREE
-    img[grid.occupied] = OCCUPIED
+def _bytes(colour) -> tuple[int, ...]:
+    return tuple(int(round(255 * c)) for c in colour)
+
+
+def _raster(grid: OccupancyGrid, pixel=tuple, dtype=float) -> np.ndarray:
+    img = np.empty(grid.shape + (3,), dtype=dtype)
+    img[:] = pixel(UNKNOWN)
+    img[grid.free] = pixel(FREE)
+    img[grid.occupied] = pixel(OCCUPIED)
     return img
 
 
 def render_live_map(grid: OccupancyGrid, path, vehicles=(), frontiers=(), scale: int = 3) -> None:
     """North-up raster: one cell = `scale` pixels, frontiers orange, vehicles red squares."""
-    from matplotlib.image import imsave
-    img = _raster(grid)
+    img = _raster(grid, _bytes, np.uint8)
     for f in frontiers:
-        img[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
+        img[f.cells[:, 0], f.cells[:, 1]] = _bytes(FRONTIER)
     half = max(1, int(round(0.4 / grid.res)))
     for x, y in vehicles:
         ix, iy = (int(v) for v in grid.cell_of(x, y))
-        img[max(0, ix - half):ix + half + 1, max(0, iy - half):iy + half + 1] = VEHICLE
-    img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
-    imsave(path, img, origin="lower")
+        img[max(0, ix - half):ix + half + 1, max(0, iy - half):iy + half + 1] = _bytes(VEHICLE)
+    picture = Image.fromarray(np.ascontiguousarray(img[::-1]))          # row 0 = north
+    picture.resize((picture.width * scale, picture.height * scale), Image.NEAREST) \
+        .save(path, format="PNG", compress_level=1)
 
 
 def render_map(grid: OccupancyGrid, path, trees=None, vehicles=(), tracks=(), frontiers=(),

@@ -53,7 +53,7 @@ class MissionConfig:
     v_z_m_s: float = 1.0
     fence_margin_m: float = 2.0
     obstacles: bool = True                  # forest: RTL (straight line) is unsafe
-    replan_s: float = 2.0
+    replan_s: float = 2.0                   # exploring; the way home is replanned only when blocked
     scan_hz: float = 5.0                    # scans mapped per second (0.2 m apart at 1 m/s)
     pose_hz: float = 10.0                   # ATTITUDE, LOCAL_POSITION_NED (interpolated at scans)
 
@@ -101,6 +101,7 @@ class Mission:
         self._t_state = link.now_s()
         self._next_sp = 0.0
         self._last_plan = -math.inf
+        self._planned = False                   # the last plan found a path
         self._last_check = -math.inf
         self.replans_blocked = 0
         self._fence_items: list | None = None
@@ -320,17 +321,18 @@ class Mission:
             self.target = tuple(target_map_xy)
             self._last_plan = -math.inf
 
-    def _follow(self, now, goal_map) -> None:
+    def _follow(self, now, goal_map, replan_s: float) -> None:
         if now - self._last_check >= 0.5:                  # obstacles seen since the last plan?
             self._last_check = now
             if self.planner.path_blocked(self.shared or self.grid, self.follower):
                 self._last_plan = -math.inf
                 self.replans_blocked += 1
-        if goal_map is not None and now - self._last_plan >= self.cfg.replan_s:
+        if goal_map is not None and now - self._last_plan >= replan_s:
             self._last_plan = now
             start = self.position_map
             stop = stopping_point(start, self.vel_xy, self.cfg.a_max_m_s2)
             path = self.planner.plan(self.shared or self.grid, start, goal_map, stop)
+            self._planned = path is not None
             if path is None:
                 self.follower.set_path([start], keep_speed=False)
             else:
@@ -353,7 +355,7 @@ class Mission:
             self._home_goal = (hn + self.offset[0], he + self.offset[1])
             self._go(State.RETURN, "exploration complete")
             return
-        self._follow(now, self.target)
+        self._follow(now, self.target, self.cfg.replan_s)
 
     def home_local_xy(self):
         o = self.ekf_origin
@@ -361,7 +363,10 @@ class Mission:
         return (n, e)
 
     def _s_return(self, now):
-        self._follow(now, self._home_goal)
+        # The explored map hardly changes on the way home and the goal stays put: a path found
+        # is kept until newly mapped obstacles block it (a whole-map search every replan_s was
+        # a tenth of a 10-UAV run's wall time); until one is found, retry every replan_s.
+        self._follow(now, self._home_goal, math.inf if self._planned else self.cfg.replan_s)
         if self.position_map is not None and math.dist(self.position_map, self._home_goal) < 0.5 \
                 and self.follower.finished:
             self.cmd.send(M.MAV_CMD_NAV_LAND)
