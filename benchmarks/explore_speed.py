@@ -3,11 +3,16 @@
     python benchmarks/explore_speed.py [--scenario 3:1600 10:6400] [--seed 1] [--json PATH]
 
 Each scenario `N:AREA` is N UAVs exploring a generated forest of AREA m^2 with FroShe, the
-whole product in lockstep on one core (vehicles = JSBSim + sensors + EKF + cascade + the
-emulated autopilot with its LiDAR and streams; missions = MAVLink decode, mapping, planning,
-setpoints; ground station = merge, frontiers, the strategy). Targets (issue 6): 3 UAVs
->= 30x, 10 UAVs >= 10x. The floor is the flight stack itself, which
-`benchmarks/sim_speed.py` measures alone.
+whole product in lockstep on one core, as `froshe explore` runs it (live map picture
+included; vehicles = JSBSim + sensors + EKF + cascade + the emulated autopilot with its LiDAR
+and streams; missions = MAVLink decode, mapping, planning, setpoints; ground station = merge,
+frontiers, the strategy). Targets (issue 6): 3 UAVs >= 30x, 10 UAVs >= 10x.
+
+The second table is the libraries' share: wall time inside JSBSim's step, filterpy's Kalman
+predict/update and pymavlink's encode/decode (the three the project must use for physics,
+Kalman algebra and MAVLink), and the real-time factor they alone would allow. What is left
+of the target's budget after them is what all of our own Python may spend per simulated
+second; `benchmarks/sim_speed.py` measures the flight stack alone.
 """
 from __future__ import annotations
 
@@ -16,10 +21,44 @@ import json
 import os
 import sys
 import tempfile
+import time
+from collections import Counter
+from contextlib import contextmanager
 
+from pymavlink.dialects.v20 import common as mavlink
+
+import froshe_flight.estimation as estimation
+from froshe_flight.dynamics import JSBSimDynamics
 from ground_station.explore import ExploreOptions, run_explore
 
 TARGETS = {3: 30.0, 10: 10.0}
+# (library, owner of the entry point, its name): every call the product makes into them
+LIBRARY_CALLS = (("jsbsim", JSBSimDynamics, "step"),
+                 ("filterpy", estimation, "kf_predict"), ("filterpy", estimation, "kf_update"),
+                 ("pymavlink", mavlink.MAVLink, "send"), ("pymavlink", mavlink.MAVLink, "parse_buffer"))
+
+
+@contextmanager
+def library_clock(spent: Counter):
+    """Add the wall time spent inside each library's entry points to `spent` (seconds)."""
+    originals = [(owner, name, getattr(owner, name)) for _, owner, name in LIBRARY_CALLS]
+
+    def timed(lib, fn):
+        def call(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[lib] += time.perf_counter() - t0
+        return call
+
+    for (lib, owner, name), (_, _, fn) in zip(LIBRARY_CALLS, originals):
+        setattr(owner, name, timed(lib, fn))
+    try:
+        yield spent
+    finally:
+        for owner, name, fn in originals:
+            setattr(owner, name, fn)
 
 
 def main(argv=None) -> int:
@@ -35,19 +74,29 @@ def main(argv=None) -> int:
           "wall ms per simulated s: vehicles | missions | ground station | truth+pictures")
     for spec in args.scenario:
         n, area = (float(x) for x in spec.split(":"))
-        with tempfile.TemporaryDirectory() as out:
+        with tempfile.TemporaryDirectory() as out, library_clock(Counter()) as spent:
             rec = run_explore(ExploreOptions(vehicles=int(n), area_m2=area, seed=args.seed, out=out,
-                                             progress=False), log=lambda s: None)
+                                             progress=True), log=lambda s: None)
         f = rec["fleet"]
-        per_s = {k: round(1000 * v / f["sim_time_s"], 1) for k, v in f["wall_by_part_s"].items()}
+        sim_s = f["sim_time_s"]
+        per_s = {k: round(1000 * v / sim_s, 1) for k, v in f["wall_by_part_s"].items()}
+        libs = {lib: round(1000 * spent[lib] / sim_s, 1) for lib in dict.fromkeys(l for l, _, _ in LIBRARY_CALLS)}
         target = TARGETS.get(int(n))
-        rows.append({"vehicles": int(n), "area_m2": area, "sim_time_s": f["sim_time_s"],
+        rows.append({"vehicles": int(n), "area_m2": area, "sim_time_s": sim_s,
                      "wall_time_s": f["wall_time_s"], "real_time_factor": f["real_time_factor"],
-                     "target": target, "wall_ms_per_sim_s": per_s,
+                     "target": target, "wall_ms_per_sim_s": per_s, "library_ms_per_sim_s": libs,
                      "exploration_time_s": f["exploration_time_s"]})
-        print(f"{int(n):4d} {area:8.0f} {f['sim_time_s']:7.0f} {f['wall_time_s']:7.1f} "
+        print(f"{int(n):4d} {area:8.0f} {sim_s:7.0f} {f['wall_time_s']:7.1f} "
               f"{f['real_time_factor']:6.1f} {'' if target is None else f'>= {target:.0f}':>7s}   "
               + " | ".join(f"{v:6.1f}" for v in per_s.values()))
+    print(f"\n{'UAVs':>4s}   library ms per simulated s: " + " | ".join(rows[0]["library_ms_per_sim_s"])
+          + "  = floor   RTF they allow   ms per sim s left for our code at the target (using now)")
+    for r in rows:
+        libs, floor = r["library_ms_per_sim_s"], sum(r["library_ms_per_sim_s"].values())
+        ours = 1000 * r["wall_time_s"] / r["sim_time_s"] - floor
+        left = "" if r["target"] is None else f"{1000 / r['target'] - floor:6.1f} ({ours:.1f})"
+        print(f"{r['vehicles']:4d}   " + " | ".join(f"{v:6.1f}" for v in libs.values())
+              + f"  = {floor:6.1f}   {1000 / max(floor, 1e-9):14.1f}   {left}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

@@ -66,4 +66,7 @@ def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
     parts_s = sum(row["wall_ms_per_sim_s"].values()) * row["sim_time_s"] / 1000
     assert parts_s == pytest.approx(row["wall_time_s"], rel=0.05)
     assert row["real_time_factor"] > 1.0 and row["exploration_time_s"] is not None
-    assert "RTF" in capsys.readouterr().out
+    libs = row["library_ms_per_sim_s"]                     # every library the stack must use ran
+    assert set(libs) == {"jsbsim", "filterpy", "pymavlink"} and min(libs.values()) > 0
+    assert sum(libs.values()) < sum(row["wall_ms_per_sim_s"].values())
+    assert "RTF they allow" in capsys.readouterr().out
