@@ -30,7 +30,12 @@ INFLATE_M = 0.7
 
 def inflated_occupancy(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:
     """Cells whose centre lies within `inflate_m` of an occupied cell's centre (a true disk
-    in metres, not rounded up to whole cells)."""
+    in metres, not rounded up to whole cells). Computed once per map version: the planners
+    of every vehicle and the strategy's reachability share it (read-only)."""
+    return grid.derived(("inflated", inflate_m), lambda: _inflate(grid, inflate_m))
+
+
+def _inflate(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:
     occ = grid.occupied
     r = int(math.floor(inflate_m / grid.res))
     if r > 0 and occ.any():

@@ -134,10 +134,14 @@ class OccupancyGrid(GridGeometry):
         hit = np.isfinite(ranges)
         free_len = (np.where(hit, ranges - 0.5 * res, max_range_m) / res).astype(f32)
         t = np.arange(0.0, max_range_m / res, 0.7, dtype=f32)
-        along = t[None, :] <= free_len[:, None]
-        beam = np.nonzero(along)[0]
-        tt = np.broadcast_to(t, along.shape)[along]
-        free_idx = self._window_index(ox + ca[beam] * tt, oy + sa[beam] * tt, w, h)
+        # every sample of every beam (t < reach cells), kept where the beam is still free;
+        # a window not cut by the map's edge holds them all, so no bounds test is needed
+        ix = np.floor(ox + ca[:, None] * t).astype(np.intp)
+        iy = np.floor(oy + sa[:, None] * t).astype(np.intp)
+        keep = t <= free_len[:, None]
+        if (w, h) != (2 * reach + 1, 2 * reach + 1):
+            keep &= in_bounds(ix, iy, (w, h))
+        free_idx = (ix * h + iy)[keep]
         rh = (ranges[hit] / res).astype(f32)
         occ_idx = self._window_index(ox + ca[hit] * rh, oy + sa[hit] * rh, w, h)
         inc = np.zeros(w * h, dtype=np.float32)
@@ -152,8 +156,7 @@ class OccupancyGrid(GridGeometry):
     @staticmethod
     def _window_index(fx, fy, w: int, h: int) -> np.ndarray:
         ix, iy = np.floor(fx).astype(np.intp), np.floor(fy).astype(np.intp)
-        ok = in_bounds(ix, iy, (w, h))
-        return ix[ok] * h + iy[ok]
+        return (ix * h + iy)[in_bounds(ix, iy, (w, h))]
 
     # --- exchange -----------------------------------------------------------------------
     def take_delta(self) -> MapDelta:
