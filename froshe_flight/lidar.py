@@ -51,14 +51,15 @@ class Lidar:
             if near:
                 t = self.world.trees[near]
                 ox, oy = t[:, 0] - x, t[:, 1] - y                      # centre rel. sensor
-                b = np.outer(dx, ox) + np.outer(dy, oy)                # (beams, trees)
-                c = ox * ox + oy * oy - t[:, 2] ** 2
+                beam, tree = self._tree_beams(ox, oy, t[:, 2], yaw)
+                b = dx[beam] * ox[tree] + dy[beam] * oy[tree]
+                c = (ox * ox + oy * oy - t[:, 2] ** 2)[tree]
                 disc = b * b - c
                 hit = (disc >= 0) & (b > 0)
                 with np.errstate(invalid="ignore"):
                     d = np.where(hit, b - np.sqrt(np.where(hit, disc, 0.0)), np.inf)
                 d[d < 0] = 0.0                                          # sensor inside a trunk
-                ranges = np.minimum(ranges, d.min(axis=1))
+                np.minimum.at(ranges, beam, d)
         if len(self._seg_a) and z_up <= self.world.tree_height_m:
             ax, ay = self._seg_a[:, 0] - x, self._seg_a[:, 1] - y
             ex, ey = self._seg_b[:, 0] - self._seg_a[:, 0], self._seg_b[:, 1] - self._seg_a[:, 1]
@@ -76,6 +77,26 @@ class Lidar:
         return ranges
 
 
+    def _tree_beams(self, ox, oy, radius, yaw):
+        """(beam, tree) index pairs of the beams that can meet each trunk: those within the
+        trunk's angular half-width asin(r / d) of its centre, padded by two beams (the ray
+        test decides); a trunk nearer than r / sin 58 deg gets every beam."""
+        n = self.cfg.beams
+        step = 2 * math.pi / n
+        ratio = radius / np.maximum(np.hypot(ox, oy), 1e-9)
+        half = np.arcsin(np.minimum(ratio, 1.0)) + 2 * step
+        centre = (np.arctan2(oy, ox) - yaw) / step
+        lo = np.ceil(centre - half / step).astype(np.intp)
+        count = np.floor(centre + half / step).astype(np.intp) - lo + 1
+        every = ratio > SIN_58
+        lo[every], count[every] = 0, n
+        tree = np.repeat(np.arange(len(ox)), count)
+        first = np.repeat(np.cumsum(count) - count, count)
+        beam = (np.repeat(lo, count) + np.arange(len(tree)) - first) % n
+        return beam, tree
+
+
 TREE_RADIUS_MAX = 1.0    # KD-tree search pad covering any trunk radius
+SIN_58 = math.sin(math.radians(58.0))
 
 

@@ -89,6 +89,27 @@ def test_lidar_ranges_equal_analytic_distances():
     assert np.all(np.isinf(above))                            # above the 10 m canopy
 
 
+def test_lidar_beam_sectors_miss_no_trunk():
+    """Only the beams within a trunk's angular width are ray-tested: the ranges must equal
+    testing every beam against every trunk, at any yaw, grazing or inside a trunk."""
+    w = generate("forest", 400, seed=5)
+    lidar = Lidar(w, LidarConfig(noise_m=0.0))
+    rng = np.random.default_rng(2)
+    poses = [(rng.uniform(0, 20), rng.uniform(0, 20), rng.uniform(-20, 20)) for _ in range(150)]
+    poses += [(x + r * f, y, yaw) for (x, y, r), f, yaw in zip(w.trees[:10], (0.5, 1.0, 1.001, 1.05, 1.2) * 2,
+                                                              rng.uniform(-4, 4, 10))]
+    for x, y, yaw in poses:
+        a = yaw + lidar.angles_rad
+        ox, oy, rr = w.trees[:, 0] - x, w.trees[:, 1] - y, w.trees[:, 2]
+        b = np.outer(np.cos(a), ox) + np.outer(np.sin(a), oy)
+        disc = b * b - (ox * ox + oy * oy - rr ** 2)
+        with np.errstate(invalid="ignore"):
+            d = np.where((disc >= 0) & (b > 0), np.maximum(b - np.sqrt(disc), 0.0), np.inf).min(axis=1)
+        d[d > 10.0] = np.inf
+        d[d < 0.2] = 0.2
+        assert np.array_equal(lidar.scan(x, y, 2.0, yaw, noise=False), d), (x, y, yaw)
+
+
 def test_obstacle_distance_round_trips_through_pymavlink():
     w = generate("forest", 1600, seed=1)
     lidar = Lidar(w, LidarConfig())
