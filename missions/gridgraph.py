@@ -55,20 +55,24 @@ class GridGraph:
         self.mask = traversable
         self.shape = traversable.shape
         n = traversable.size
-        cost = np.where(grid.known, 1.0, unknown_cost).ravel()
-        rows, cols, w = [], [], []
-        idx = np.arange(n).reshape(self.shape)
-        for di, dj in _STEPS:
-            a = traversable[max(0, -di):self.shape[0] - max(0, di), max(0, -dj):self.shape[1] - max(0, dj)]
-            b = traversable[max(0, di):, max(0, dj):][:a.shape[0], :a.shape[1]]
-            both = a & b
-            src = idx[max(0, -di):self.shape[0] - max(0, di), max(0, -dj):self.shape[1] - max(0, dj)][both]
-            dst = src + di * self.shape[1] + dj
-            rows.append(src)
-            cols.append(dst)
-            w.append(math.hypot(di, dj) * grid.res * 0.5 * (cost[src] + cost[dst]))
-        self.matrix = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
-                                 shape=(n, n))
+        nx, ny = self.shape
+        cost = np.where(grid.known, 1.0, unknown_cost)
+        # CSR built directly: row = cell, its neighbours in _STEPS order (ascending column),
+        # an edge where both ends are traversable, weight = step length x mean cell cost
+        pad_t = np.zeros((nx + 2, ny + 2), bool)
+        pad_t[1:-1, 1:-1] = traversable
+        pad_c = np.ones((nx + 2, ny + 2))
+        pad_c[1:-1, 1:-1] = cost
+        edge = np.empty((8, nx, ny), bool)
+        weight = np.empty((8, nx, ny))
+        for k, (di, dj) in enumerate(_STEPS):
+            edge[k] = traversable & pad_t[1 + di:nx + 1 + di, 1 + dj:ny + 1 + dj]
+            weight[k] = math.hypot(di, dj) * grid.res * 0.5 * (cost + pad_c[1 + di:nx + 1 + di, 1 + dj:ny + 1 + dj])
+        edge, weight = edge.transpose(1, 2, 0), weight.transpose(1, 2, 0)     # (cell, step) order
+        offsets = np.array([di * ny + dj for di, dj in _STEPS])
+        cols = (np.arange(n).reshape(nx, ny, 1) + offsets)[edge]
+        indptr = np.concatenate([[0], np.cumsum(np.count_nonzero(edge, axis=2).ravel())])
+        self.matrix = csr_matrix((weight[edge], cols, indptr), shape=(n, n))
 
     def flat(self, ix: int, iy: int) -> int:
         return int(ix) * self.shape[1] + int(iy)
