@@ -54,6 +54,7 @@ class GridGraph:
         self.grid = grid
         self.mask = traversable
         self.shape = traversable.shape
+        self._nearest = None
         n = traversable.size
         nx, ny = self.shape
         cost = np.where(grid.known, 1.0, unknown_cost)
@@ -82,7 +83,9 @@ class GridGraph:
             return None
         if 0 <= ix < self.shape[0] and 0 <= iy < self.shape[1] and self.mask[ix, iy]:
             return int(ix), int(iy)
-        _, (ii, jj) = ndimage.distance_transform_edt(~self.mask, return_indices=True)
+        if self._nearest is None:          # one transform per graph (graphs live per map version)
+            self._nearest = ndimage.distance_transform_edt(~self.mask, return_indices=True)[1]
+        ii, jj = self._nearest
         ix, iy = np.clip(ix, 0, self.shape[0] - 1), np.clip(iy, 0, self.shape[1] - 1)
         return int(ii[ix, iy]), int(jj[ix, iy])
 
