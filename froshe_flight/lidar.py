@@ -76,7 +76,6 @@ class Lidar:
         ranges[ranges < cfg.min_range_m] = cfg.min_range_m
         return ranges
 
-
     def _tree_beams(self, ox, oy, radius, yaw):
         """(beam, tree) index pairs of the beams that can meet each trunk: those within the
         trunk's angular half-width asin(r / d) of its centre, padded by two beams (the ray
