@@ -1,6 +1,6 @@
 """Real-time factor of `froshe explore` end to end, and where the wall time goes.
 
-    python benchmarks/explore_speed.py [--scenario 3:1600 10:6400] [--seed 1] [--json PATH]
+    python benchmarks/explore_speed.py [--scenario 3:1600 10:6400] [--seed 1] [--repeat 3] [--json PATH]
 
 Each scenario `N:AREA` is N UAVs exploring a generated forest of AREA m^2 with FroShe, the
 whole product in lockstep on one core, as `froshe explore` runs it (live map picture
@@ -61,10 +61,27 @@ def library_clock(spent: Counter):
             setattr(owner, name, fn)
 
 
+def _measure(n: int, area: float, seed: int) -> dict:
+    """One `froshe explore` run: its wall split and the libraries' share, per simulated s."""
+    with tempfile.TemporaryDirectory() as out, library_clock(Counter()) as spent:
+        rec = run_explore(ExploreOptions(vehicles=n, area_m2=area, seed=seed, out=out, progress=True),
+                          log=lambda s: None)
+    f = rec["fleet"]
+    sim_s = f["sim_time_s"]
+    return {"vehicles": n, "area_m2": area, "sim_time_s": sim_s, "wall_time_s": f["wall_time_s"],
+            "real_time_factor": f["real_time_factor"], "target": TARGETS.get(n),
+            "wall_ms_per_sim_s": {k: round(1000 * v / sim_s, 1) for k, v in f["wall_by_part_s"].items()},
+            "library_ms_per_sim_s": {lib: round(1000 * spent[lib] / sim_s, 1)
+                                     for lib in dict.fromkeys(lib for lib, _, _ in LIBRARY_CALLS)},
+            "exploration_time_s": f["exploration_time_s"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", nargs="+", default=["3:1600", "10:6400"], help="vehicles:area_m2")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per scenario; the median is kept "
+                    "(this machine's speed drifts by a third with the host's load)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
@@ -74,21 +91,15 @@ def main(argv=None) -> int:
           "wall ms per simulated s: vehicles | missions | ground station | truth+pictures")
     for spec in args.scenario:
         n, area = (float(x) for x in spec.split(":"))
-        with tempfile.TemporaryDirectory() as out, library_clock(Counter()) as spent:
-            rec = run_explore(ExploreOptions(vehicles=int(n), area_m2=area, seed=args.seed, out=out,
-                                             progress=True), log=lambda s: None)
-        f = rec["fleet"]
-        sim_s = f["sim_time_s"]
-        per_s = {k: round(1000 * v / sim_s, 1) for k, v in f["wall_by_part_s"].items()}
-        libs = {lib: round(1000 * spent[lib] / sim_s, 1) for lib in dict.fromkeys(l for l, _, _ in LIBRARY_CALLS)}
-        target = TARGETS.get(int(n))
-        rows.append({"vehicles": int(n), "area_m2": area, "sim_time_s": sim_s,
-                     "wall_time_s": f["wall_time_s"], "real_time_factor": f["real_time_factor"],
-                     "target": target, "wall_ms_per_sim_s": per_s, "library_ms_per_sim_s": libs,
-                     "exploration_time_s": f["exploration_time_s"]})
-        print(f"{int(n):4d} {area:8.0f} {sim_s:7.0f} {f['wall_time_s']:7.1f} "
-              f"{f['real_time_factor']:6.1f} {'' if target is None else f'>= {target:.0f}':>7s}   "
-              + " | ".join(f"{v:6.1f}" for v in per_s.values()))
+        runs = sorted((_measure(int(n), area, args.seed) for _ in range(args.repeat)),
+                      key=lambda r: r["wall_time_s"])
+        rows.append(r := runs[len(runs) // 2])               # the median run, parts and all
+        target = "" if r["target"] is None else f">= {r['target']:.0f}"
+        spread = ", ".join(f"{x['real_time_factor']:.1f}" for x in runs)
+        print(f"{r['vehicles']:4d} {area:8.0f} {r['sim_time_s']:7.0f} {r['wall_time_s']:7.1f} "
+              f"{r['real_time_factor']:6.1f} {target:>7s}   "
+              + " | ".join(f"{v:6.1f}" for v in r["wall_ms_per_sim_s"].values())
+              + (f"   (RTF of the {len(runs)} runs: {spread})" if len(runs) > 1 else ""))
     print(f"\n{'UAVs':>4s}   library ms per simulated s: " + " | ".join(rows[0]["library_ms_per_sim_s"])
           + "  = floor   RTF they allow   ms per sim s left for our code at the target (using now)")
     for r in rows:

@@ -61,7 +61,7 @@ def test_paper_grid_runs_the_full_stack_and_plots(tmp_path, capsys):
 
 def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
     out = tmp_path / "e.json"
-    assert _load("explore_speed").main(["--scenario", "1:100", "--json", str(out)]) == 0
+    assert _load("explore_speed").main(["--scenario", "1:100", "--repeat", "2", "--json", str(out)]) == 0
     (row,) = json.loads(out.read_text())
     parts_s = sum(row["wall_ms_per_sim_s"].values()) * row["sim_time_s"] / 1000
     assert parts_s == pytest.approx(row["wall_time_s"], rel=0.05)
@@ -69,4 +69,5 @@ def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
     libs = row["library_ms_per_sim_s"]                     # every library the stack must use ran
     assert set(libs) == {"jsbsim", "filterpy", "pymavlink"} and min(libs.values()) > 0
     assert sum(libs.values()) < sum(row["wall_ms_per_sim_s"].values())
-    assert "RTF they allow" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "RTF they allow" in printed and "RTF of the 2 runs" in printed
