@@ -41,6 +41,7 @@ def _inflate(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:
     if r > 0 and occ.any():
         yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
         occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) * grid.res ** 2 <= inflate_m ** 2 + 1e-9)
+    occ.flags.writeable = False            # shared through the map's cache: nobody edits it
     return occ
 
 
