@@ -7,9 +7,11 @@ counts and the coordinator's decisions; simulation truth never does.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from ground_station.alerts import AlertWatcher, px4_mode_name
+from missions.guard import GuardCounts
 from missions.map_picture import MapFrame
 
 
@@ -70,8 +72,7 @@ class FleetView:
                 "target": _xy(m.target) if m.state.value == "explore" else None,
                 "task": modes.get(i), "batch": assignment.get(i),
                 "waiting_for_start": m.waiting_for_start,
-                "setpoints": {"sent": g.sent, "clamped": g.clamped, "refused": g.refused} if g else
-                             {"sent": 0, "clamped": 0, "refused": 0},
+                "setpoints": dataclasses.asdict(g if g else GuardCounts()),
                 "collect_s": round(gs.mode_time[i].get("collecting", 0.0), 1),
                 "herd_s": round(gs.mode_time[i].get("herding", 0.0), 1),
             })

@@ -151,14 +151,14 @@ def summary_table(record: dict) -> str:
     froshe = any(k in v["mode_time_s"] for v in record["vehicles"]     # FroShe's tasks; the others'
                  for k in ("collecting", "herding"))                   # have none (FAME: roles)
     lines = [f"{'vehicle':>7} {'path m':>8} {'collect s':>9} {'herd s':>7} {'sent':>6} {'clamped':>7} "
-             f"{'refused':>7} {'final state':>12}"]
+             f"{'refused':>7} {'held':>6} {'final state':>12}"]
     for v in record["vehicles"]:
         mt = v["mode_time_s"]
         sp = v["setpoints"]
         collect, herd = (f"{mt.get('collecting', 0):.0f}", f"{mt.get('herding', 0):.0f}") if froshe else ("-", "-")
         lines.append(f"{v['vehicle']:>7} {v['path_length_m']:>8.1f} {collect:>9} "
                      f"{herd:>7} {sp.get('sent', 0):>6} {sp.get('clamped', 0):>7} "
-                     f"{sp.get('refused', 0):>7} {v['final_state']:>12}")
+                     f"{sp.get('refused', 0):>7} {sp.get('rate_limited', 0):>6} {v['final_state']:>12}")
     f = record["fleet"]
     t = record.get("truth", {})
     done = f"in {f['exploration_time_s']} s" if f["exploration_time_s"] is not None else "(target not reached)"

@@ -1,6 +1,7 @@
 """The setpoint guard every outgoing setpoint passes: finite, inside the fence shrunk by the
 vehicle's braking margin (stopping distance at the speed limit + rotor-tip radius), inside
-the altitude band, speed- and step-limited. Anything else is clamped or refused, and
+the altitude band, speed-limited, and moving at most v_max * dt per tick (the setpoint
+never outruns the speed limit, whatever the plan does). Anything else is clamped or refused, and
 counted; a refused setpoint is never sent. The fence may be any polygon, concave corners
 and holes included: containment and the nearest point inside are exact (shapely)."""
 from __future__ import annotations
@@ -19,8 +20,9 @@ CLAMP_INSET_M = 0.05            # a clamped target is put this far inside the re
 @dataclass
 class GuardCounts:
     sent: int = 0
-    clamped: int = 0
-    refused: int = 0
+    clamped: int = 0            # moved into the fence region or the band, or slowed to v_max
+    refused: int = 0            # not finite: never sent
+    rate_limited: int = 0       # held to v_max * dt from the last one (the plan jumped ahead)
 
 
 class SetpointGuard:
@@ -38,6 +40,7 @@ class SetpointGuard:
         self.band = band_m
         self.vmax, self.vzmax = max_speed_m_s, max_vertical_m_s
         self.dt = 1.0 / rate_hz
+        self.step_xy, self.step_z = self.vmax * self.dt, self.vzmax * self.dt   # per tick
         self.counts = GuardCounts()
         self._last: np.ndarray | None = None
 
@@ -61,24 +64,39 @@ class SetpointGuard:
         if abs(v[2]) > self.vzmax:
             v[2] = math.copysign(self.vzmax, v[2])
             clamped = True
-        if self._last is not None:                       # rate limit: no jumps of the setpoint
-            step = p - self._last
-            lim_xy = 2.0 * self.vmax * self.dt + 0.3
-            lim_z = 2.0 * self.vzmax * self.dt + 0.2
-            dxy = math.hypot(step[0], step[1])
-            if dxy > lim_xy:
-                p[:2] = self._last[:2] + step[:2] * lim_xy / dxy
-                clamped = True
-                # a straight step towards a target round a concave corner may cut it: the
-                # region wins over the rate limit (the step then grows by at most its length)
-                self._into_region(p, v)
-            if abs(step[2]) > lim_z:
-                p[2] = self._last[2] + math.copysign(lim_z, step[2])
-                clamped = True
+        if self._last is not None and self._rate_limit(p):
+            self.counts.rate_limited += 1
         self._last = p.copy()
         self.counts.sent += 1
         self.counts.clamped += int(clamped)
         return tuple(p.tolist()), tuple(v.tolist())
+
+    def _rate_limit(self, p: np.ndarray) -> bool:
+        """Move p (in place) at most v_max * dt horizontally and v_z * dt vertically from the
+        last setpoint sent. Containment wins when the last one lay outside (after `reset_to`
+        outside the region or the band); from inside, the step stays inside: a straight step
+        that would cut a concave corner is put on the nearest point inside (still within the
+        limit), or the setpoint holds for this tick."""
+        last, limited = self._last, False
+        step_xy = p[:2] - last[:2]
+        dxy = math.hypot(step_xy[0], step_xy[1])
+        if dxy > self.step_xy * (1 + 1e-9) and contains(self.region, last[0], last[1]):
+            limited = True
+            q = last[:2] + step_xy * (self.step_xy / dxy)
+            if not contains(self.region, q[0], q[1]):
+                q = np.array(nearest_inside(self._inner, q[0], q[1]))
+                d = math.hypot(*(q - last[:2]))
+                if d > self.step_xy:
+                    q = last[:2] + (q - last[:2]) * (self.step_xy / d)
+                if not contains(self.region, q[0], q[1]):
+                    q = last[:2]
+            p[:2] = q
+        lo_d, hi_d = self.ground - self.band[1], self.ground - self.band[0]
+        dz = p[2] - last[2]
+        if abs(dz) > self.step_z * (1 + 1e-9) and lo_d <= last[2] <= hi_d:
+            p[2] = last[2] + math.copysign(self.step_z, dz)
+            limited = True
+        return limited
 
     def _into_region(self, p: np.ndarray, v: np.ndarray) -> bool:
         """Move p (in place) to the nearest point inside the region when it lies outside, and

@@ -30,6 +30,7 @@ The record's `outcome` says how each vehicle's flight ended.
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
@@ -639,7 +640,7 @@ class Mission:
             self.record.outcome = f"still in {self.state.value} at the end of the run" + \
                 (" (armed)" if self.armed else "")
         g = self.guard.counts if self.guard else None
-        self.record.setpoints = {"sent": g.sent, "clamped": g.clamped, "refused": g.refused} if g else {}
+        self.record.setpoints = dataclasses.asdict(g) if g else {}
         if self.builder:
             self.record.scans = {"inserted": self.builder.inserted, "dropped_band": self.builder.dropped_band,
                                  "dropped_stale": self.builder.dropped_stale}

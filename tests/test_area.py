@@ -107,6 +107,35 @@ def test_guard_outputs_always_lie_in_the_fence_shrunk_by_the_margin(poly, grow, 
         assert fence.contains(Point(px, py))
 
 
+plans = st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-6, 1),
+                           st.integers(1, 30)), min_size=1, max_size=12)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(star_polygons(), st.floats(0.3, 3.0), st.sampled_from([(1.0, 1.0), (4.0, 2.0)]), plans)
+def test_setpoints_never_move_faster_than_the_speed_limit(poly, margin, limits, plan):
+    """Random plans -- far jumps, targets outside the fence or the band, round concave
+    corners -- held for random numbers of ticks: every setpoint sent after the first lies
+    within v_max * dt (and v_z * dt) of the one before, and inside the region and band."""
+    vmax, vz = limits
+    fence = Polygon(poly)
+    try:
+        guard = SetpointGuard(fence, margin, 0.0, (1.0, 4.0), vmax, vz, 20.0)
+    except ValueError:
+        return
+    c = guard.region.representative_point()
+    guard.reset_to((c.x, c.y, -2.0))
+    last = np.array([c.x, c.y, -2.0])
+    for x, y, z, ticks in plan:
+        for _ in range(ticks):
+            (px, py, pz), _ = guard.check((x, y, z), (vmax, 0.0, 0.0))
+            assert math.hypot(px - last[0], py - last[1]) <= vmax / 20.0 * (1 + 1e-9) + 1e-12
+            assert abs(pz - last[2]) <= vz / 20.0 * (1 + 1e-9) + 1e-12
+            assert guard.region.intersects(Point(px, py)) and -4.0 <= pz <= -1.0
+            last = np.array([px, py, pz])
+    assert guard.counts.refused == 0 and guard.counts.sent == sum(t for *_, t in plan)
+
+
 def test_braking_margin_is_the_stopping_distance_plus_the_rotor_tips():
     assert braking_margin_m(1.0, 1.0, 0.386) == pytest.approx(0.886)     # forest limits
     assert braking_margin_m(4.0, 2.0, 0.386) == pytest.approx(4.386)     # grass limits
