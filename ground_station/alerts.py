@@ -15,10 +15,6 @@ from missions.runner import State
 
 # PX4's battery warning thresholds (BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR defaults), in %
 BATTERY_LEVELS = ((15, "low"), (7, "critical"), (5, "emergency"))
-MANUAL_MODES = {"MANUAL", "ALTCTL", "POSCTL", "ACRO", "STABILIZED", "RATTITUDE"}
-FAILSAFE_MODES = {"RTL", "LAND", "LOITER"}
-# while the mission flies the vehicle in OFFBOARD, leaving it was not the mission's doing
-MISSION_FLYING = {State.PRESTREAM, State.OFFBOARD, State.EXPLORE, State.RETURN}
 
 
 @dataclass(frozen=True)
@@ -44,6 +40,8 @@ class AlertWatcher:
         self.missions, self.gs = missions, coordinator
         self.alerts: list[Alert] = []
         self._mode = [None] * len(missions)
+        self._pilot = [False] * len(missions)
+        self._failsafes_seen = [0] * len(missions)
         self._battery_level = [0] * len(missions)
         self._texts_seen = [0] * len(missions)
         self._link_events_seen = 0
@@ -72,11 +70,15 @@ class AlertWatcher:
     def _check_one(self, i, m, now) -> list[Alert]:
         out = []
         mode = px4_mode_name(m.custom_mode)
-        if self._mode[i] == "OFFBOARD" and mode != "OFFBOARD" and m.armed and m.state in MISSION_FLYING:
-            if mode in MANUAL_MODES:
-                out.append(Alert(now, i, "pilot", f"pilot took over ({mode})"))
-            elif mode in FAILSAFE_MODES:
-                out.append(Alert(now, i, "failsafe", f"failsafe: the vehicle switched to {mode}"))
+        if m.state == State.PILOT and not self._pilot[i]:
+            self._pilot[i] = True
+            out.append(Alert(now, i, "pilot", f"pilot has control ({mode}): the mission sends it nothing "
+                                              "more; its batch goes to the others"))
+        for t, label, warning, action in m.record.failsafes[self._failsafes_seen[i]:]:
+            said = f" (PX4: {warning})" if warning else ""
+            out.append(Alert(t, i, "failsafe", f"failsafe: the vehicle switched to {label}{said}; "
+                                               f"the mission's answer: {action}"))
+        self._failsafes_seen[i] = len(m.record.failsafes)
         self._mode[i] = mode
         if m.battery is not None and m.battery >= 0:
             level = sum(m.battery < pct for pct, _ in BATTERY_LEVELS)

@@ -18,7 +18,7 @@ from missions.mapping import merge
 from missions.runner import State
 from missions.strategies import RobotState
 
-IDLE = (State.DONE, State.LINK_LOST, State.CONNECT)      # states that no longer hold a run
+IDLE = (State.DONE, State.LINK_LOST, State.CONNECT, State.PILOT)   # states that no longer hold a run
 
 
 class Coordinator:
@@ -89,7 +89,8 @@ class Coordinator:
         for i in sorted(self._exploring - set(exploring)):     # (a lost link is told below)
             m = self.missions[i]
             if m.state not in (State.RETURN, State.DONE, State.LINK_LOST) and self.done_at is None:
-                self.log(f"[gs] {now:8.2f} s  vehicle {i} {m.state.value}s: its batch goes to the others")
+                self.log(f"[gs] {now:8.2f} s  vehicle {i} stopped exploring ({m.state.value}): "
+                         "its batch goes to the others")
         self._exploring = set(exploring)
         self._watch_links(now)
         robots = [RobotState(i, self.missions[i].position_map) for i in exploring

@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 from shapely import affinity
 
@@ -49,11 +50,21 @@ from missions.planner import PathPlanner, TrajectoryFollower, stopping_point
 from missions.preflight import fence_items
 
 OFFBOARD_MODE = 6 << 16
+TAKEOFF_MODE = (4 << 16) | (2 << 24)
 HOLD_MODE = (4 << 16) | (3 << 24)
 RTL_MODE = (4 << 16) | (5 << 24)
 LAND_MODE = (4 << 16) | (6 << 24)
-MODE_LABELS = {OFFBOARD_MODE: "OFFBOARD", HOLD_MODE: "AUTO.LOITER", RTL_MODE: "AUTO.RTL",
-               LAND_MODE: "AUTO.LAND"}
+MODE_LABELS = {OFFBOARD_MODE: "OFFBOARD", TAKEOFF_MODE: "AUTO.TAKEOFF", HOLD_MODE: "AUTO.LOITER",
+               RTL_MODE: "AUTO.RTL", LAND_MODE: "AUTO.LAND"}
+
+
+def mode_label(custom_mode: int | None) -> str:
+    """PX4's name of a HEARTBEAT's custom_mode (the sub-mode's for AUTO)."""
+    return "-" if custom_mode is None else MODE_LABELS.get(custom_mode) or \
+        mavutil.interpret_px4_mode(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode)
+
+
+FAILSAFE_TEXT_S = 2.0           # PX4 announces a failsafe (STATUSTEXT, WARNING or worse) as it acts
 SETPOINT_HZ = 20.0
 RECOVER_TIMEOUT_S = 30.0
 RECOVER_INSET_M = 0.5           # the recovery point lies this much deeper than the braking margin
@@ -82,6 +93,30 @@ class State(enum.Enum):
     DONE = "done"
     ABORT = "abort"
     LINK_LOST = "link_lost"
+    PILOT = "pilot"
+
+
+# states in which the vehicle flies as the mission commanded: any other mode is not ours
+WATCHED = (State.TAKEOFF, State.PRESTREAM, State.OFFBOARD, State.EXPLORE, State.RETURN,
+           State.RECOVER, State.LAND, State.ABORT)
+
+
+class ControlGate:
+    """The mission's one way out to its vehicle. Closed (a pilot has control, or the mission
+    is finding out whose the vehicle is), nothing but the ground station's HEARTBEAT passes,
+    whatever any state or retry still tries (counted)."""
+
+    def __init__(self, link):
+        self.link, self.closed, self.withheld = link, False, 0
+
+    def __getattr__(self, name):
+        return getattr(self.link, name)
+
+    def send(self, msg) -> None:
+        if self.closed and msg.get_type() != "HEARTBEAT":
+            self.withheld += 1
+            return
+        self.link.send(msg)
 
 
 @dataclass
@@ -115,6 +150,7 @@ class MissionRecord:
     setpoints: dict = field(default_factory=dict)
     scans: dict = field(default_factory=dict)
     failsafes: list = field(default_factory=list)      # (time, mode, PX4's last warning, action)
+    pilot: dict = field(default_factory=dict)          # when and in which mode a pilot took over
     outcome: str = ""
 
 
@@ -131,7 +167,7 @@ class Mission:
                  scan_link=None, obstacles_latlon=()):
         """`area_latlon`: the area of interest's outline, (lat, lon) degrees; `obstacles_latlon`:
         polygons inside it the vehicle must keep out of (holes of the area, no-fly for PX4)."""
-        self.vehicle, self.link, self.cfg, self.log = vehicle, link, config, log
+        self.vehicle, self.link, self.cfg, self.log = vehicle, ControlGate(link), config, log
         self.scan_link = scan_link            # a companion LiDAR's own connection, if any
         self._boot_offset_s: float | None = None   # our clock - the vehicle's boot clock
         self.area_latlon = np.asarray(area_latlon, dtype=float)
@@ -141,7 +177,7 @@ class Mission:
         self._recover_into = inner_or_self(self.geometry.inside, config.brake_m + RECOVER_INSET_M)
         self.grid = OccupancyGrid(self.geometry, resolution_m)     # built from our own scans
         self.shared: OccupancyGrid | None = None                   # the fleet's map M, for planning
-        self.cmd = CommandSender(link)
+        self.cmd = CommandSender(self.link)
         self.planner = PathPlanner()
         self.follower = TrajectoryFollower(config.v_max_m_s, config.a_max_m_s2)
         self.state = State.CONNECT
@@ -179,6 +215,9 @@ class Mission:
         self._land_why = ""
         self.hold_for_start = False           # the operator's start gate (arming waits for it)
         self.status_texts: list[tuple[float, int, str]] = []      # STATUSTEXT heard: (t, severity, text)
+        self._allowed: set = set()            # modes the mission's own commands lead to
+        self._unexpected_since: float | None = None
+        self._settled: set = set()            # ... narrowed to these once the first is seen
 
     # --- bookkeeping ---------------------------------------------------------------------
     def _go(self, state: State, why: str = "") -> None:
@@ -234,6 +273,8 @@ class Mission:
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.last_heartbeat_s = now
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            if m.custom_mode in self._settled:
+                self._allowed = set(self._settled)
         elif t == "LOCAL_POSITION_NED":
             offset = self.link.now_s() - m.time_boot_ms / 1000.0      # least-delayed sample wins
             if self._boot_offset_s is None or offset < self._boot_offset_s or \
@@ -290,6 +331,8 @@ class Mission:
             self.link.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID,
                                                        0, 0, M.MAV_STATE_ACTIVE, 3))
         link = self.link_state(now)
+        if self.state == State.PILOT:
+            return
         if self.state == State.LINK_LOST:
             if link == "ok":
                 self._resume("link back")
@@ -303,6 +346,8 @@ class Mission:
                 self._go(State.DONE, f"aborted before the vehicle connected ({self.abort_why})")
                 return
             self._abort(self.abort_why)
+        if self.state in WATCHED and self._not_ours(now):
+            return
         handler = getattr(self, f"_s_{self.state.value}")
         handler(now)
 
@@ -375,6 +420,7 @@ class Mission:
             self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
             alt = self.home[2] + self.cfg.altitude_m
             self.cmd.send(M.MAV_CMD_NAV_TAKEOFF, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, alt)
+            self._expect(TAKEOFF_MODE, HOLD_MODE)
             self._go(State.TAKEOFF, f"armed, take off to {self.cfg.altitude_m} m")
         elif r is None and M.MAV_CMD_COMPONENT_ARM_DISARM not in self.cmd.pending:
             self.cmd.send(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -414,6 +460,7 @@ class Mission:
             self._stream(self._hold)
         if self.in_state_s() >= 1.0:
             self.cmd.send(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+            self._expect(OFFBOARD_MODE)
             self._go(State.OFFBOARD, "setpoints streaming")
 
     def _s_offboard(self, now):
@@ -460,22 +507,67 @@ class Mission:
             z = self.home[3] - self.cfg.altitude_m
             self._stream((x - self.offset[0], y - self.offset[1], z), (vx, vy, 0.0))
 
-    def _left_offboard(self, now) -> bool:
-        """The vehicle is no longer in OFFBOARD: after a link outage (PX4's offboard-loss
-        failsafe) take it back; otherwise one of its failsafes took it (module docstring)."""
-        if self.custom_mode == OFFBOARD_MODE or self.in_state_s() <= 2.0:
+    def _expect(self, *modes) -> None:
+        """The mission just commanded a mode change: the mode now and `modes` are its own
+        (narrowed to `modes` once the vehicle reports the first of them)."""
+        self._allowed = {self.custom_mode, *modes}
+        self._settled = set(modes)
+
+    def _not_ours(self, now) -> bool:
+        """True when the vehicle flies a mode the mission did not command, or was disarmed by
+        someone else. A failsafe announces itself (PX4's STATUSTEXT, WARNING or worse, as it
+        acts): the rule of the module docstring meets it. Anything else is a pilot's doing and
+        the vehicle is theirs from then on (`_pilot_took_over`). While it waits for the
+        announcement (FAILSAFE_TEXT_S at most) the mission sends the vehicle nothing."""
+        disarm_handled = self.state in (State.TAKEOFF, State.RECOVER, State.LAND, State.ABORT)
+        if not self.armed and disarm_handled:       # (PX4 holds a disarmed vehicle: any mode)
+            self._unexpected_since, self.link.closed = None, False
             return False
-        if now - self._outage_end_s < 5.0:
-            self._lost_from = self.state
-            self._resume(f"vehicle left OFFBOARD (mode {self.custom_mode}) during a link outage")
-        else:
+        if self.custom_mode in self._allowed or self.custom_mode is None:
+            self._unexpected_since, self.link.closed = None, False
+            if self.armed:
+                return False
+            self._go(State.DONE, "disarmed, not by the mission: it sends the vehicle nothing more")
+            return True
+        label = mode_label(self.custom_mode)
+        if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN):
+            self._lost_from = self.state            # PX4's offboard-loss failsafe, link back
+            self._resume(f"vehicle left OFFBOARD ({label}) during a link outage")
+            return True
+        if self._unexpected_since is None:
+            self._unexpected_since = now
+        if self._failsafe_announced(self._unexpected_since - FAILSAFE_TEXT_S):
+            self._unexpected_since, self.link.closed = None, False
             self._autopilot_took_over()
+        elif now - self._unexpected_since >= FAILSAFE_TEXT_S:
+            self._unexpected_since = None
+            self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe announced")
+        else:
+            self.link.closed = True                  # hold everything until it is clear whose
         return True
+
+    def _failsafe_announced(self, since_s: float) -> bool:
+        return any(t >= since_s and severity <= M.MAV_SEVERITY_WARNING
+                   for t, severity, _ in self.status_texts[-8:])
+
+    def _pilot_took_over(self, why: str) -> None:
+        """From now on the vehicle is the pilot's: the mission sends it nothing but the ground
+        station's HEARTBEAT (the gate withholds the rest), forgets every pending command, and
+        drops out of the allocation; PX4's own failsafes still protect it."""
+        self.cmd.pending.clear()
+        self.link.closed = True
+        label = mode_label(self.custom_mode)
+        self.record.pilot = {"t_s": round(self.link.now_s(), 3), "mode": self.custom_mode,
+                             "mode_label": label, "state": self.state.value}
+        self.log(f"[vehicle {self.vehicle}] {self.link.now_s():8.2f} s  OPERATOR: a pilot has control "
+                 f"({why}); the mission sends it nothing more")
+        self._go(State.PILOT, f"pilot has control: {why}")
 
     def _resume(self, why: str) -> None:
         """Carry on after the link came back: where the vehicle is now decides how."""
         was = self._lost_from
         self._lost_from = None
+        self._expect()                               # where the vehicle is now is the start
         if self.abort_requested:
             if self.armed:
                 self._abort(f"{why}; {self.abort_why} pending")
@@ -489,6 +581,7 @@ class Mission:
                 self._fence_sent = False
                 self._go(State.WAIT_HEALTH, f"{why}; disarmed: arm and take off again")
         elif was in (State.ARM, State.TAKEOFF):
+            self._expect(TAKEOFF_MODE, HOLD_MODE)
             self._go(State.TAKEOFF, f"{why}; taking off")
         elif was in (State.LAND, State.ABORT):
             self._land(f"{why}; landing")
@@ -501,8 +594,6 @@ class Mission:
             self._go(State.PRESTREAM, f"{why}; airborne: taking back OFFBOARD control")
 
     def _s_explore(self, now):
-        if self._left_offboard(now):
-            return
         if self.finish_requested:
             hn, he = self.home_local_xy()
             self._last_plan = -math.inf
@@ -520,8 +611,6 @@ class Mission:
         # The explored map hardly changes on the way home and the goal stays put: a path found
         # is kept until newly mapped obstacles block it (a whole-map search every replan_s was
         # a tenth of a 10-UAV run's wall time); until one is found, retry every replan_s.
-        if self._left_offboard(now):
-            return
         self._follow(now, self._home_goal, math.inf if self._planned else self.cfg.replan_s)
         if self.position_map is not None and math.dist(self.position_map, self._home_goal) < 0.5 \
                 and self.follower.finished:
@@ -532,7 +621,7 @@ class Mission:
     # --- the autopilot's failsafes ---------------------------------------------------------
     def _autopilot_took_over(self) -> None:
         """The vehicle left OFFBOARD on its own: apply the rule of the module docstring."""
-        mode = MODE_LABELS.get(self.custom_mode, f"custom mode {self.custom_mode}")
+        mode = mode_label(self.custom_mode)
         cause = f"{mode}" + (f", PX4: {self.last_warning!r}" if self.last_warning else "")
         self.log(f"[vehicle {self.vehicle}] {self.link.now_s():8.2f} s  OPERATOR: the vehicle left "
                  f"OFFBOARD ({cause})")
@@ -551,7 +640,7 @@ class Mission:
             action, why = ("follow", "the autopilot returns it") if not self.cfg.obstacles else \
                 ("land", "PX4's straight return is unsafe among obstacles")
         else:                              # a mode an operator chose: theirs to fly
-            action, why = "follow", f"left to whoever chose {mode}"
+            action, why = "pilot", f"left to whoever chose {mode}"
         self.record.failsafes.append((round(self.link.now_s(), 3), mode, self.last_warning, action))
         if action == "recover":
             self._recover_xy = goal
@@ -559,7 +648,10 @@ class Mission:
             self._go(State.RECOVER, f"failsafe ({cause}): {why}")
         elif action == "follow":
             self._land_why = f"failsafe ({cause}): {why}"
+            self._expect(self.custom_mode)
             self._go(State.LAND, self._land_why)
+        elif action == "pilot":
+            self._pilot_took_over(f"failsafe ({cause}): {why}")
         else:
             self._land(f"failsafe ({cause}): {why}, landing in place")
 
@@ -569,6 +661,7 @@ class Mission:
         self.cmd.send_int(M.MAV_CMD_DO_REPOSITION, M.MAV_FRAME_GLOBAL_INT, self.cfg.v_max_m_s,
                           M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan,
                           int(round(lat * 1e7)), int(round(lon * 1e7)), math.nan)
+        self._expect(HOLD_MODE)
 
     def _recovery_point(self) -> tuple[float, float] | None:
         """The nearest point a braking margin + RECOVER_INSET_M inside the area, when the
@@ -601,6 +694,7 @@ class Mission:
 
     def _land(self, why: str) -> None:
         self.cmd.send(M.MAV_CMD_NAV_LAND)
+        self._expect(LAND_MODE)
         self._land_why = why
         self._go(State.LAND, why)
 
@@ -621,12 +715,17 @@ class Mission:
     def _s_link_lost(self, now):
         pass
 
+    def _s_pilot(self, now):
+        pass
+
     def _abort(self, why: str = "operator abort") -> None:
         if self.armed:
             if self.cfg.obstacles:
                 self.cmd.send(M.MAV_CMD_NAV_LAND)
+                self._expect(LAND_MODE)
             else:
                 self.cmd.send(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+                self._expect(RTL_MODE)
         self._land_why = why + (" -> land" if self.cfg.obstacles else " -> RTL")
         self._go(State.ABORT, self._land_why)
 
@@ -636,7 +735,11 @@ class Mission:
                 link.close()
 
     def finalize_record(self) -> MissionRecord:
-        if self.state != State.DONE:
+        if self.state == State.PILOT:
+            self.record.outcome = f"a pilot took control ({self.record.pilot['mode_label']}) at " \
+                f"{self.record.pilot['t_s']:.1f} s; " + ("still armed" if self.armed else "disarmed") + \
+                f" at the end of the run; {self.link.withheld} messages withheld from it"
+        elif self.state != State.DONE:
             self.record.outcome = f"still in {self.state.value} at the end of the run" + \
                 (" (armed)" if self.armed else "")
         g = self.guard.counts if self.guard else None

@@ -333,9 +333,9 @@ def test_a_busy_port_is_a_one_line_error(tmp_path):
 
 
 def test_alerts_come_from_what_the_ground_station_hears():
-    """A vehicle, seen only through its MAVLink link: leaving OFFBOARD for POSCTL is the pilot,
-    for LAND a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its
-    return."""
+    """Vehicles seen only through their MAVLink links: leaving OFFBOARD for POSCTL with no
+    failsafe announced is a pilot (after FAILSAFE_TEXT_S), for LAND right after PX4's warning
+    a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
     from pymavlink.dialects.v20 import common as M
 
     from froshe_flight.clock import SimClock
@@ -345,55 +345,75 @@ def test_alerts_come_from_what_the_ground_station_hears():
     from ground_station.alerts import AlertWatcher
     from ground_station.coordinator import Coordinator
     from missions.link import LockstepLink
-    from missions.runner import LINK_LOST_S, Mission, MissionConfig, State
+    from missions.runner import FAILSAFE_TEXT_S, LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
     from missions.strategies import make_strategy
 
     clock = SimClock(250)
-    ours, theirs = MemoryTransport.pair()
     origin = GeoOrigin(47.0, 8.0, 400.0)
     area = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
     latlon = np.array([origin.to_geodetic(x, y, 0)[:2] for x, y in area])
-    m = Mission(0, LockstepLink(ours, clock), latlon, origin, MissionConfig(), log=lambda s: None)
-    vehicle = MavlinkLink(theirs, LinkKind.ONBOARD, 1, 1, clock)
-    gs = Coordinator([m], make_strategy("greedy", 1), log=lambda s: None)
-    watch = AlertWatcher([m], gs)
+    missions, vehicles = [], []
+    for _ in range(2):
+        ours, theirs = MemoryTransport.pair()
+        missions.append(Mission(len(missions), LockstepLink(ours, clock), latlon, origin, MissionConfig(),
+                                log=lambda s: None))
+        vehicles.append(MavlinkLink(theirs, LinkKind.ONBOARD, 1, 1, clock))
+    m, f = missions
+    gs = Coordinator(missions, make_strategy("greedy", 2), log=lambda s: None)
+    watch = AlertWatcher(missions, gs)
     armed = M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 
-    def hear(*msgs):
+    def hear(*msgs, who=0, decide=False):
         for msg in msgs:
-            vehicle.send(msg)
-        for msg in m.link.poll():                        # what Mission.step reads, without flying
-            m._handle(msg)
-        return [(a.kind, a.text) for a in watch.check(clock.time_s)]
+            vehicles[who].send(msg)
+        for k, mission in enumerate(missions):
+            for msg in mission.link.poll():              # what Mission.step reads, without flying
+                mission._handle(msg)
+            if decide and k == who:                      # the step's check of the vehicle's mode
+                mission._not_ours(clock.time_s)
+        return [(a.vehicle, a.kind, a.text) for a in watch.check(clock.time_s)]
 
     def heartbeat(main, sub=0):
         return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, armed,
                                            (main << 16) | (sub << 24), M.MAV_STATE_ACTIVE, 3)
 
-    assert hear(heartbeat(6)) == []
-    m.state = State.EXPLORE                              # the mission flies it in OFFBOARD
-    assert hear(heartbeat(6)) == []
-    assert hear(heartbeat(3)) == [("pilot", "pilot took over (POSCTL)")]
-    assert hear(heartbeat(6)) == []
-    assert hear(heartbeat(4, 6)) == [("failsafe", "failsafe: the vehicle switched to LAND")]
+    for k, mission in enumerate(missions):             # both flown by the mission in OFFBOARD
+        assert hear(heartbeat(6), who=k) == []
+        mission.state = State.EXPLORE
+        mission._expect(OFFBOARD_MODE)
+    assert hear(heartbeat(3), decide=True) == []         # POSCTL: whose? nothing sent meanwhile
+    assert m.state == State.EXPLORE and m.link.closed
+    for _ in range(4):                                   # FAILSAFE_TEXT_S, both still heard
+        for _ in range(clock.ticks(FAILSAFE_TEXT_S / 4)):
+            clock.advance()
+        news = hear(heartbeat(6), who=1) + hear(heartbeat(3), decide=True)
+    assert news == [(0, "pilot", "pilot has control (POSCTL): the mission sends it nothing "
+                                              "more; its batch goes to the others")]
+    assert m.state == State.PILOT and m.record.pilot["mode_label"] == "POSCTL"
+    assert hear(M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"Geofence violated"), who=1) == \
+        [(1, "vehicle", "vehicle says: Geofence violated")]
+    assert hear(heartbeat(4, 6), who=1, decide=True) == [
+        (1, "failsafe", "failsafe: the vehicle switched to AUTO.LAND (PX4: Geofence violated); "
+                        "the mission's answer: follow")]
+    assert f.state == State.LAND and not f.link.closed
     status = lambda pct: M.MAVLink_sys_status_message(0, 0, 0, 0, 16000, 0, pct, 0, 0, 0, 0, 0, 0)  # noqa: E731
     assert hear(status(40)) == []
-    assert hear(status(14)) == [("battery", "battery low: 14 %")]
+    assert hear(status(14)) == [(0, "battery", "battery low: 14 %")]
     assert hear(status(13)) == []                         # once per level, as PX4 warns
     assert hear(M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"Failsafe: offboard control lost")) == \
-        [("failsafe", "vehicle says: Failsafe: offboard control lost")]
+        [(0, "failsafe", "vehicle says: Failsafe: offboard control lost")]
     assert hear(M.MAVLink_statustext_message(M.MAV_SEVERITY_INFO, b"Takeoff detected")) == []
     for _ in range(clock.ticks(LINK_LOST_S + 0.1)):      # silent: three missed heartbeats
         clock.advance()
     gs.step(clock.time_s)                                 # the coordinator's link watch
-    assert hear() == [("link", "link lost: no heartbeat for 3.1 s; its batch goes to the others")]
+    assert [a[:2] for a in hear()] == [(0, "link"), (1, "link")]
     for _ in range(clock.ticks(1.0)):
         clock.advance()
-    assert hear(heartbeat(6)) == []
+    hear(heartbeat(3))
     gs.step(clock.time_s)
-    assert [(a.kind, a.text) for a in watch.check(clock.time_s)] == \
-        [("link", "link back: it rejoins the exploration")]
-    assert len(watch.alerts) == 6
+    assert [(a.vehicle, a.kind, a.text) for a in watch.check(clock.time_s)] == \
+        [(0, "link", "link back: it rejoins the exploration")]
+    assert len(watch.alerts) == 8
 
 
 def test_summary_says_what_it_means():
