@@ -139,6 +139,8 @@ def vehicle_entries(missions, mode_time, role_switches: dict | None = None,
                     "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
                     "final_state": m.state.value, "outcome": r.outcome, "failsafes": r.failsafes,
                     "link": m.link_state(m.link.now_s())})
+        if r.pilot:
+            out[-1]["pilot"] = {**r.pilot, "withheld": m.link.withheld}
         if role_switches and i in role_switches:
             out[-1]["role_switches"] = int(role_switches[i])
         if mode_switches and mode_switches[i]:

@@ -41,10 +41,10 @@ def test_non_convex_area_flown_clean(tmp_path, world, shape, seed, strategy, n):
 
 
 def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallocated(tmp_path):
-    """Vehicle 0's autopilot gets a fence 5 m inside the area (tighter than the mission's,
+    """Vehicle 0's autopilot gets a fence 8 m inside the area (tighter than the mission's,
     which lies 2.886 m outside it): every approach to an edge trips GF_ACTION = Hold."""
     world = generate("forest", 1600, seed=0, shape="L")
-    tight = np.asarray(Polygon(world.area).buffer(-5.0, join_style="mitre").exterior.coords)[:-1]
+    tight = np.asarray(Polygon(world.area).buffer(-8.0, join_style="mitre").exterior.coords)[:-1]
     log = []
 
     def tighten(t, fleet, missions):
@@ -66,7 +66,7 @@ def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallo
     told = [s for s in log if "OPERATOR: the vehicle left OFFBOARD (AUTO.LOITER, PX4: 'Geofence violated')" in s]
     assert len(told) == 3
     # while it recovered, the ground station handed its batch on; the others finished the job
-    assert sum("vehicle 0 recovers: its batch goes to the others" in s for s in log) >= 1
+    assert sum("vehicle 0 stopped exploring (recover): its batch goes to the others" in s for s in log) >= 1
     assert rec["truth"]["coverage_reachable"] >= 0.99 and rec["completed"]
     for v in rec["vehicles"][1:]:
         assert v["failsafes"] == [] and v["outcome"] == "landed and disarmed (over home)"
