@@ -133,6 +133,10 @@ class MissionConfig:
     replan_s: float = 2.0                   # exploring; the way home is replanned only when blocked
     scan_hz: float = 5.0                    # scans mapped per second (0.2 m apart at 1 m/s)
     pose_hz: float = 10.0                   # ATTITUDE, LOCAL_POSITION_NED (interpolated at scans)
+    battery_low: float = 0.15               # PX4's BAT_LOW_THR: below it the vehicle goes home
+    battery_critical: float = 0.07          # PX4's BAT_CRIT_THR: below it, it lands where it is
+    scan_stale_s: float = 1.0               # no LiDAR scan this long: hold position ...
+    scan_lost_s: float = 10.0               # ... and this long: land where it is
 
     @property
     def brake_m(self) -> float:
@@ -206,7 +210,9 @@ class Mission:
         self._fence_items: list | None = None
         self._fence_sent = False
         self._prev_pos = None
-        self.battery = None
+        self.battery = None                   # % remaining (SYS_STATUS), None: not reported
+        self.last_scan_s: float | None = None   # when the last OBSTACLE_DISTANCE arrived
+        self._scan_hold: tuple | None = None     # where it holds while scans are stale
         self.abort_requested = False
         self.abort_why = "operator abort"        # what asked for it (the coordinator says)
         self._next_heartbeat_s = -math.inf
@@ -289,7 +295,7 @@ class Mission:
             self.yaw = m.yaw
         elif t == "SYS_STATUS":
             self.armable = bool(m.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
-            self.battery = m.battery_remaining
+            self.battery = m.battery_remaining if m.battery_remaining >= 0 else None
         elif t == "GPS_GLOBAL_ORIGIN" and not self.origin_seen:
             o = GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
             n, e, _ = self.map_origin.to_ned(math.radians(o.lat_deg), math.radians(o.lon_deg), o.alt_m)
@@ -308,6 +314,8 @@ class Mission:
                 self._abort(f"fence refused (MISSION_ACK {m.type}): no flight without it")
         if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
             self.builder.handle(m)
+            if t == "OBSTACLE_DISTANCE":
+                self.last_scan_s = now
 
     def _handle_scan_link(self, m) -> None:
         """OBSTACLE_DISTANCE from the separate LiDAR connection, restamped on arrival in the
@@ -315,6 +323,7 @@ class Mission:
         if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None or self._boot_offset_s is None:
             return
         self.builder.handle(m, scan_time_us=int(round((self.link.now_s() - self._boot_offset_s) * 1e6)))
+        self.last_scan_s = self.link.now_s()
 
     # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
@@ -593,12 +602,46 @@ class Mission:
             self._hold = (self.pos[0], self.pos[1], self.home[3] - self.cfg.altitude_m)
             self._go(State.PRESTREAM, f"{why}; airborne: taking back OFFBOARD control")
 
+    def _guards(self, now) -> bool:
+        """The mission's own guards while it flies the vehicle: the battery (low: home along
+        a planned path inside the band; critical: land where it is) and the LiDAR (scans
+        stale: hold position; lost: land). True when one acted."""
+        pct = self.battery
+        if pct is not None and pct < 100 * self.cfg.battery_critical:
+            self._land(f"battery critical ({pct} % < {100 * self.cfg.battery_critical:.0f} %), landing here")
+            return True
+        if pct is not None and pct < 100 * self.cfg.battery_low and self.state == State.EXPLORE:
+            self._go_home(f"battery low ({pct} % < {100 * self.cfg.battery_low:.0f} %)")
+            return True
+        silent = now - (self.last_scan_s if self.last_scan_s is not None else self._t_state)
+        if silent >= self.cfg.scan_lost_s:
+            self._land(f"no LiDAR scan for {silent:.0f} s, landing here")
+            return True
+        if silent >= self.cfg.scan_stale_s:
+            if self._scan_hold is None:
+                self._scan_hold = stopping_point(self.position_map, self.vel_xy, self.cfg.a_max_m_s2)
+                self.follower.set_path([self._scan_hold], keep_speed=False)
+                self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  no LiDAR scan for {silent:.1f} s: holding")
+            if self._tick_setpoint(now):
+                (x, y), _ = self.follower.step(1.0 / SETPOINT_HZ)
+                self._stream((x - self.offset[0], y - self.offset[1], self.home[3] - self.cfg.altitude_m))
+            return True
+        if self._scan_hold is not None:
+            self._scan_hold, self._last_plan = None, -math.inf
+            self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  LiDAR scans back: carrying on")
+        return False
+
+    def _go_home(self, why: str) -> None:
+        hn, he = self.home_local_xy()
+        self._last_plan = -math.inf
+        self._home_goal = (hn + self.offset[0], he + self.offset[1])
+        self._go(State.RETURN, why)
+
     def _s_explore(self, now):
+        if self._guards(now):
+            return
         if self.finish_requested:
-            hn, he = self.home_local_xy()
-            self._last_plan = -math.inf
-            self._home_goal = (hn + self.offset[0], he + self.offset[1])
-            self._go(State.RETURN, "exploration complete")
+            self._go_home("exploration complete")
             return
         self._follow(now, self.target, self.cfg.replan_s)
 
@@ -611,6 +654,8 @@ class Mission:
         # The explored map hardly changes on the way home and the goal stays put: a path found
         # is kept until newly mapped obstacles block it (a whole-map search every replan_s was
         # a tenth of a 10-UAV run's wall time); until one is found, retry every replan_s.
+        if self._guards(now):
+            return
         self._follow(now, self._home_goal, math.inf if self._planned else self.cfg.replan_s)
         if self.position_map is not None and math.dist(self.position_map, self._home_goal) < 0.5 \
                 and self.follower.finished:
