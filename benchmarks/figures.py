@@ -3,7 +3,8 @@
 - boxes: exploration time per world × area panel, boxes per number of UAVs and strategy,
   each baseline's box labelled with its mean's change against FroShe's (Fig. 6's layout);
 - coverage: explored area against time in the 6400 m² forest (else the largest world the
-  rows have), FroShe against the best baseline, a panel per number of UAVs: mean of the
+  rows have), FroShe against FAME (the paper's figure) and the best baseline when that is
+  another, a panel per number of UAVs: mean of the
   seeds, with the band between the slowest and the fastest;
 - rate monitor: E, ΔE, FMA and SMA of one FroShe UAV, the monitor's decisions (black: d_t
   changed, yellow: unchanged), d_t and the UAV's collecting/herding spells (the paper's Fig. 5).
@@ -103,14 +104,14 @@ def draw_coverage(rows):
     for ax, n in zip(axes[0], ns):
         others = {k[3]: np.mean([r["exploration_time_s"] for r in v]) for k, v in groups.items()
                   if k[2] == n and k[3] != "froshe"}
-        shown = [s for s in ("froshe", min(others, key=others.get) if others else None)
-                 if (w, a, n, s) in groups]
-        for s in shown:
+        best = min(others, key=others.get) if others else None
+        shown = [s for s in dict.fromkeys(("froshe", "fame", best)) if (w, a, n, s) in groups]
+        for s in shown:                      # the paper's figure: FroShe and FAME; + the best
             t, mean, lo, hi = mean_curve(groups[(w, a, n, s)], a)
             colour = COLOURS.get(s, "tab:gray")
             ax.fill_between(t, lo, hi, color=colour, alpha=0.2, linewidth=0)
             ax.plot(t, mean, color=colour, gid=f"coverage|{n}|{s}",
-                    label=f"{s} ({len(groups[(w, a, n, s)])} runs)" + ("" if s == "froshe" else ", best baseline"))
+                    label=f"{s} ({len(groups[(w, a, n, s)])} runs)" + (", best baseline" if s == best else ""))
         ax.axhline(a, color="gray", linestyle=":", linewidth=1)
         ax.set_title(f"{n} UAV"), ax.set_xlabel("time since exploration began [s]")
         ax.legend(fontsize=8, loc="lower right"), ax.grid(True, alpha=0.3)

@@ -228,8 +228,9 @@ def test_saved_heldout_grid_figures_are_its_rows():
         means = {s: statistics.fmean(r["exploration_time_s"] for r in rows if (r["world"], r["area_m2"],
                  r["vehicles"], r["strategy"]) == ("forest", 6400.0, n, s)) for s in ("greedy", "burgard", "fame")}
         best = min(means, key=means.get)
-        assert set(g for g in cov if g.startswith(f"coverage|{n}|")) == {f"coverage|{n}|froshe", f"coverage|{n}|{best}"}
-        for s in ("froshe", best):
+        assert set(g for g in cov if g.startswith(f"coverage|{n}|")) == \
+            {f"coverage|{n}|froshe", f"coverage|{n}|fame", f"coverage|{n}|{best}"}   # the paper's pair
+        for s in ("froshe", "fame", best):
             curves = [np.array(r["coverage_curve"]) for r in rows
                       if (r["world"], r["area_m2"], r["vehicles"], r["strategy"]) == ("forest", 6400.0, n, s)]
             t = np.arange(0.0, max(c[-1, 0] - c[0, 0] for c in curves) + 1.0)
