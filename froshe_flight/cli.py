@@ -34,6 +34,8 @@ class UsageError(Exception):
 
 
 _SUMMARY_LINES = {
+    "takeoff": "TAKEOFF   {height_above_home_m:.2f} m above home on the estimate | true climb "
+               "{true_climb_m:.2f} m (estimate {height_error_at_arming_m:+.2f} m off at arming)",
     "ekf": "EKF       position RMS {position_rms_m:.3f} m | velocity RMS {velocity_rms_m_s:.3f} m/s"
            " | attitude RMS {attitude_rms_deg:.2f} deg",
     "hover": "HOVER     horizontal RMS {horizontal_rms_m:.3f} m | vertical RMS {vertical_rms_m:.3f} m",
@@ -395,7 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--airframe", choices=available(), default="x500", help="vehicle model")
     fly.add_argument("--seed", type=_SEED, default=0, help="seeds every noise source")
     fly.add_argument("--altitude", type=_FLY_ALTITUDE, default=2.0,
-                     help=f"metres above ground, {FLY_ALTITUDE_M[0]:g}-{FLY_ALTITUDE_M[1]:g}")
+                     help=f"metres above home (where the estimate is at arming, as PX4's "
+                          f"MIS_TAKEOFF_ALT), {FLY_ALTITUDE_M[0]:g}-{FLY_ALTITUDE_M[1]:g}")
     fly.add_argument("--settings", type=Path, default=None,
                      help="TOML file overriding froshe_flight/data/simulation.toml")
     fly.add_argument("--out", default=None, help="output folder (default out/fly-PATTERN)")

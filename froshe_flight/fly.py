@@ -56,7 +56,12 @@ def new_flight(airframe: str = "x500", seed: int = 0, settings: dict | None = No
 
 
 def takeoff(f: Flight, altitude_m: float, timeout_s: float = 60.0) -> None:
-    """Wait for the estimator, arm, climb to `altitude_m` above the ground and settle."""
+    """Wait for the estimator, arm, climb to `altitude_m` above home and settle.
+
+    Home is where the estimate puts the vehicle at arming, and the climb is flown on the
+    estimate, as PX4 takes off to home + MIS_TAKEOFF_ALT: the true climb differs from
+    `altitude_m` by the estimate's height error at arming (summarised as "takeoff").
+    """
     v = f.vehicle
     t0 = f.sim.clock.time_s
     while not v.ekf.status.converged:
@@ -184,14 +189,26 @@ def summarize(f: Flight, pattern: str, start_ned) -> dict:
         out["step"] = {"settle_time_s": settle,
                        "overshoot_pct": max(0.0, float(progress.max() - 10.0)) * 10.0,
                        "max_horizontal_speed_m_s": float(np.linalg.norm(true_v[w][:, :2], axis=1).max())}
+    out["takeoff"] = _takeoff_figures(f, track)
     out["max_motor"] = float(track[:, COL_MOTOR_MAX].max())
     out["min_motor"] = float(track[:, COL_MOTOR_MIN].min())
     return out
 
+def _takeoff_figures(f: Flight, track: np.ndarray) -> dict:
+    """Height above home the estimate settled at, the true climb, and the estimate's height
+    error at arming that separates the two."""
+    true_d, est_d = columns(track, "true_d_m", "est_d_m").T
+    armed = np.nonzero(track[:, COL_ARMED] > 0)[0][0]
+    t1 = f.phases["settle"][1]
+    settle = (track[:, 0] >= t1 - 1.0) & (track[:, 0] <= t1)          # its last second
+    return {"height_above_home_m": float(f.vehicle.fc.ground_down_m - est_d[settle].mean()),
+            "true_climb_m": float(true_d[armed] - true_d[settle].mean()),
+            "height_error_at_arming_m": float(true_d[armed] - est_d[armed])}
 
 
 def plot_track(f: Flight, path, title: str) -> None:
-    """Truth vs estimate vs setpoint: plan view and each axis against time."""
+    """Truth vs estimate vs setpoint in the estimate's frame: plan view, north and east
+    against time, and height above home (the estimate at arming, as PX4's home)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -205,11 +222,13 @@ def plot_track(f: Flight, path, title: str) -> None:
     ax.plot(track[:, 20], track[:, 19], ":", label="setpoint")
     ax.set_xlabel("east [m]"), ax.set_ylabel("north [m]"), ax.set_aspect("equal", "datalim")
     ax.legend(), ax.set_title("plan view")
-    for ax, (i, sign, name) in zip((axes[0, 1], axes[1, 0], axes[1, 1]),
-                                   ((1, 1, "north [m]"), (2, 1, "east [m]"), (3, -1, "height [m] (up = -down)"))):
-        ax.plot(t, sign * track[:, i], label="truth")
-        ax.plot(t, sign * track[:, i + 9], "--", label="estimate")
-        ax.plot(t, sign * track[:, i + 18], ":", label="setpoint")
+    home_d = f.vehicle.fc.ground_down_m
+    for ax, (i, sign, offset, name) in zip(
+            (axes[0, 1], axes[1, 0], axes[1, 1]),
+            ((1, 1, 0.0, "north [m]"), (2, 1, 0.0, "east [m]"), (3, -1, home_d, "height above home [m]"))):
+        ax.plot(t, sign * (track[:, i] - offset), label="truth")
+        ax.plot(t, sign * (track[:, i + 9] - offset), "--", label="estimate")
+        ax.plot(t, sign * (track[:, i + 18] - offset), ":", label="setpoint")
         ax.set_xlabel("simulated time [s]"), ax.set_ylabel(name), ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()

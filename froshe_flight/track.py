@@ -18,7 +18,12 @@ COLUMNS = ("t_s",
 
 
 class TrackRecorder:
-    """Samples one vehicle every `every_ticks` physics ticks."""
+    """Samples one vehicle every `every_ticks` physics ticks.
+
+    Truth is kept geodetic and expressed, when read, in the frame the estimate lives in (the
+    EKF origin, set when GPS aiding starts mid-track): the whole track shares one frame, so
+    the truth does not jump when the origin is set.
+    """
 
     def __init__(self, vehicle: Vehicle, every_ticks: int):
         self.vehicle = vehicle
@@ -30,13 +35,15 @@ class TrackRecorder:
         if v.clock.tick % self.every:
             return
         motors = v.dyn.motor_commands()
-        self.rows.append((v.clock.time_s, *v.truth_position_ned(), *v.truth_velocity_ned(),
+        self.rows.append((v.clock.time_s, *v.dyn.geodetic_rad(), *v.truth_velocity_ned(),
                           *v.truth_euler(), *v.ekf.p, *v.ekf.v, *v.ekf.euler,
                           *v.fc.setpoint.position, v.dyn.height_agl_m(), min(motors), max(motors),
                           float(v.fc.armed)))
 
     def array(self) -> np.ndarray:
-        return np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+        a = np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+        a[:, 1:4] = np.column_stack(self.vehicle.local_origin.to_ned(a[:, 1], a[:, 2], a[:, 3]))
+        return a
 
     def column(self, name: str) -> np.ndarray:
         return self.array()[:, COLUMNS.index(name)]
@@ -45,7 +52,7 @@ class TrackRecorder:
         with open(path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(COLUMNS)
-            for row in self.rows:
+            for row in self.array():
                 w.writerow([f"{x:.6f}" if math.isfinite(x) else "" for x in row])
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from froshe_flight.px4.topics import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
-from froshe_flight.track import columns
+from froshe_flight.track import COLUMNS, columns
 
 
 AIRFRAMES = pytest.mark.parametrize("airframe", ["x500", "f550"])
@@ -110,3 +110,21 @@ def test_same_seed_same_track_bit_for_bit_other_seed_differs():
     assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
     n = min(len(a), len(c))
     assert not np.array_equal(a[:n, 10:13], c[:n, 10:13])
+
+
+def test_track_keeps_one_frame_and_takeoff_is_above_home_on_the_estimate():
+    """The EKF origin is set ~10.6 s in (GPS aiding starts): the truth, kept in the estimate's
+    frame, must not jump there (it jumped 0.19 m when recorded in whichever frame was current).
+    The climb is flown on the estimate from home, as PX4's MIS_TAKEOFF_ALT: the true climb
+    differs by the estimate's height error at arming."""
+    flight, s = fly_pattern("hover", seed=0)
+    track = flight.recorder.array()
+    armed = np.nonzero(track[:, COLUMNS.index("armed")] > 0)[0][0]
+    truth = columns(track[:armed + 1], "true_n_m", "true_e_m", "true_d_m")
+    assert flight.vehicle.ekf.origin is not None and track[armed, 0] > 10.0
+    assert np.abs(np.diff(truth, axis=0)).max() < 0.01             # at rest, one frame
+    tk = s["takeoff"]
+    assert tk["height_above_home_m"] == pytest.approx(2.0, abs=0.05)
+    assert abs(tk["height_error_at_arming_m"]) > 0.1                 # seed 0: 0.25 m off
+    assert tk["true_climb_m"] == pytest.approx(tk["height_above_home_m"] + tk["height_error_at_arming_m"],
+                                               abs=0.05)
