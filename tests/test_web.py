@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as M
 
 from ground_station.replay import Replay
 from ground_station.web.server import LiveFeed, WebServer
@@ -272,6 +274,66 @@ def test_video_of_a_replay(watched_run, tmp_path):
     assert n == gif.n_frames == len(np.arange(replay.start_s, replay.end_s, 2.0)) + 1
     assert gif.width >= 600
 
+
+
+def _states_are(*states) -> str:
+    return ("[...document.querySelectorAll('#vehicles tbody td.state')].map(c => c.textContent).join()"
+            f" === {','.join(states)!r}")
+
+
+@needs_browser
+def test_gs_page_over_udp_aborts_one_live_vehicle_while_the_other_explores_on(browser, tmp_path):
+    """`froshe gs --web --web-control` against two `froshe sitl` vehicles on their real UDP
+    ports (the session's private network), all at wall-clock pace: 400 m^2 of grass, the
+    smallest world whose exploration (~8 s) outlasts the abort, so the whole run takes ~40 s."""
+    world = ["--world", "grass", "--area", "400", "--seed", "0"]
+    sitl = Run(["-m", "froshe_flight.cli", "sitl", "--vehicles", "2", *world, "--state-dir", str(tmp_path / "st")])
+    try:
+        sitl.wait_for("SITL running", timeout_s=30)
+        gs = Run(["-m", "froshe_flight.cli", "gs", "--sitl", "2", *world, "--web-control", "--web-port", "0",
+                  "--duration", "120", "--out", str(tmp_path / "gs")])
+        page = _open(browser, gs.url())
+        rows = len(_table(page))
+        page.wait_for_function(_states_are("wait start", "wait start"), timeout=60_000)   # heard, healthy
+        page.click("#start")
+        page.wait_for_function(_states_are("explore", "explore"), timeout=60_000)
+        page.click('button[data-abort="1"]')
+        gs.wait_for("operator abort of vehicle 1", timeout_s=10)
+        after_abort, deadline = [], time.monotonic() + 90
+        while not page.inner_text("#phase").startswith("run ended"):
+            assert time.monotonic() < deadline, page.inner_text("#phase")
+            after_abort.append(_table(page)[0])
+            page.wait_for_timeout(100)
+        shown_pct, final_states = _shown_pct(page), _table(page)
+        page.close()
+        assert gs.finish(60) == 0, "\n".join(line for _, line in gs.lines[-20:])
+    finally:
+        sitl.proc.terminate()
+        sitl.finish(20)
+    rec = json.loads((tmp_path / "gs" / "record.json").read_text())
+    assert rows == 2 and len(rec["vehicles"]) == 2
+    assert abs(shown_pct - 100 * rec["fleet"]["explored_fraction"]) <= 1.0
+    assert rec["completed"] and rec["fleet"]["explored_fraction"] >= 0.99 and final_states == ["done", "done"]
+    v0, v1 = rec["vehicles"]
+    abort = next(t for t in v1["transitions"] if t[2] == "abort")
+    assert abort[1] == "explore" and abort[3].startswith("operator abort")
+    assert [c["action"] for c in rec["fleet"]["operator_commands"]] == ["start", "abort"]
+    assert v1["final_state"] == "done" and v1["outcome"] == "aborted, disarmed (operator abort -> RTL)"
+    assert _last_said(tmp_path / "gs" / "vehicle1.tlog") == (False, M.MAV_LANDED_STATE_ON_GROUND)   # by the vehicle
+    # vehicle 0 explored on, and finished the area alone
+    assert "explore" in after_abort
+    explored_until = next(t for t in v0["transitions"] if t[1] == "explore")
+    assert explored_until[2] == "return" and explored_until[0] > abort[0] + 1.0
+    assert v0["outcome"] == "landed and disarmed (over home)"
+    assert _last_said(tmp_path / "gs" / "vehicle0.tlog") == (False, M.MAV_LANDED_STATE_ON_GROUND)
+
+
+def _last_said(tlog: Path) -> tuple[bool, int]:
+    """(armed, landed state) in the last HEARTBEAT and EXTENDED_SYS_STATE a vehicle sent."""
+    log, last = mavutil.mavlink_connection(str(tlog)), {}
+    while (msg := log.recv_match(type=["HEARTBEAT", "EXTENDED_SYS_STATE"])) is not None:
+        last[msg.get_type()] = msg
+    return bool(last["HEARTBEAT"].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), last["EXTENDED_SYS_STATE"].landed_state
 
 # --- the server without a browser -------------------------------------------------------
 def _server(control: bool):
