@@ -62,7 +62,33 @@ def summarise(rows) -> dict:
                         r["exploration_time_s"] for r in froshe)) if froshe and s != "froshe" else None),
                     "swath_bound_s": t_star,
                     "ratio_to_swath_bound": mean / t_star if t_star else None})
-    return {"cells": out, "headline": headline(out)}
+    return {"cells": out, "headline": headline(out), "safety": safety(rows)}
+
+
+def safety(rows) -> dict:
+    """The simulation's truth over every run: contacts, the closest trunk and whose run it
+    was, fence and altitude excursions, geofence breaches, how the vehicles ended, and the
+    lowest coverage of the reachable free area. Rows from before a field existed lack it
+    (`recorded` says how many have each)."""
+    rows = list(rows)
+
+    def have(key):
+        return [r for r in rows if r.get(key) is not None]
+    near = min(have("min_clearance_m"), key=lambda r: r["min_clearance_m"], default=None)
+    return {"runs": len(rows), "completed": sum(bool(r["completed"]) for r in rows),
+            "collisions": sum(r["collisions"] for r in have("collisions")),
+            "min_clearance_m": None if near is None else near["min_clearance_m"],
+            "min_clearance_run": None if near is None else {k: near[k] for k in ("world", "shape", "area_m2",
+                                                                                  "vehicles", "strategy", "seed")
+                                                            if k in near},
+            "max_fence_excursion_m": max((r["fence_excursion_m"] for r in have("fence_excursion_m")), default=None),
+            "altitude_excursions": sum(r["altitude_excursions"] for r in have("altitude_excursions")),
+            "geofence_breaches": sum(r["geofence_breaches"] for r in have("geofence_breaches")),
+            "all_landed_disarmed": sum(bool(r["all_landed_disarmed"]) for r in have("all_landed_disarmed")),
+            "min_coverage": min((r["coverage"] for r in have("coverage")), default=None),
+            "recorded": {k: len(have(k)) for k in ("collisions", "min_clearance_m", "fence_excursion_m",
+                                                    "altitude_excursions", "geofence_breaches",
+                                                    "all_landed_disarmed", "coverage")}}
 
 
 def headline(cell_stats: list[dict]) -> dict | None:
@@ -97,6 +123,32 @@ def _f(x, spec: str = ".1f", suffix: str = "") -> str:
     return "–" if x is None else f"{x:{spec}}{suffix}"
 
 
+def safety_markdown(sf: dict) -> list[str]:
+    n, rec = sf["runs"], sf["recorded"]
+
+    def of(key, text):
+        if rec[key] == 0:
+            return "not recorded (rows from before the field existed)"
+        return text if rec[key] == n else f"{text} ({rec[key]} of {n} runs record it)"
+    run = sf["min_clearance_run"]
+    where = "" if run is None else (f", {run['world']}{' ' + run['shape'] if run.get('shape', 'square') != 'square' else ''}"
+                                    f" {run['area_m2']:g} m², {run['vehicles']} UAV{'s' * (run['vehicles'] != 1)}, "
+                                    f"{run['strategy']}, seed {run['seed']}")
+    return ["", "## Safety, on the simulation's truth", "",
+            "| | |", "|---|---|",
+            f"| runs completed | {sf['completed']} of {n} |",
+            f"| trunk contacts (within the rotor-tip radius) | {of('collisions', str(sf['collisions']))} |",
+            "| closest approach to a trunk | "
+            + (f"{sf['min_clearance_m']:.3f} m{where}" if run else "no trunks") + " |",
+            f"| furthest outside the fence | {of('fence_excursion_m', _f(sf['max_fence_excursion_m'], '.2f', ' m'))} |",
+            f"| samples outside the altitude band | {of('altitude_excursions', str(sf['altitude_excursions']))} |",
+            f"| geofence breaches (PX4's) | {of('geofence_breaches', str(sf['geofence_breaches']))} |",
+            "| runs whose vehicles all landed and disarmed | "
+            + of("all_landed_disarmed", f"{sf['all_landed_disarmed']} of {rec['all_landed_disarmed']}") + " |",
+            "| lowest coverage of the reachable free area | "
+            + of("coverage", _f(None if sf["min_coverage"] is None else 100 * sf["min_coverage"], ".1f", " %")) + " |"]
+
+
 def markdown(summary: dict, versions: dict[str, int]) -> str:
     cs = summary["cells"]
     capped = sum(c["runs"] - c["completed"] for c in cs)
@@ -120,7 +172,7 @@ def markdown(summary: dict, versions: dict[str, int]) -> str:
     lines += ["", f"## Headline: FroShe against the others, {n} UAV{'s' * (n != 1)}", ""]
     if h is None:
         lines.append("No cell with FroShe and another strategy in these rows.")
-        return "\n".join(lines) + "\n"
+        return "\n".join(lines + safety_markdown(summary["safety"])) + "\n"
     if h["vehicles"] != 3:
         lines += [f"These rows have no 3-UAV cells (the paper's headline is for 3); this is for {n}.", ""]
     lines += ["Change of FroShe's mean time against the next-best strategy's and against each other "
@@ -137,7 +189,7 @@ def markdown(summary: dict, versions: dict[str, int]) -> str:
               "The paper: \"outperforms state-of-the-art exploration strategies by an average of 20% "
               "with three UAVs\" (abstract: \"with the next-best approach\"), \"a 25% reduction in "
               "exploration time compared to other methods when using three agents\" (Results)."]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + safety_markdown(summary["safety"])) + "\n"
 
 
 def console_table(summary: dict) -> str:

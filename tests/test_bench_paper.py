@@ -21,6 +21,7 @@ from benchmarks import figures
 from benchmarks.grid import run_key, software_version
 from benchmarks.paper import main
 from benchmarks.results import read_rows
+from benchmarks.table import markdown, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 # four seeded runs of the smallest world the paper uses; about 2 s each here
@@ -163,6 +164,17 @@ def test_figures_and_table_are_the_rows_numbers(local):
     md = (local / "table.md").read_text()
     assert f"| **mean of 1 cells** | | | | | **{headline:+.1f} %** | **{headline:+.1f} %** |" in md
     assert "*-20 %*" in md and "*-25 %*" in md
+    n, done = len(rows), sum(r["completed"] for r in rows)
+    landed = sum(r["all_landed_disarmed"] for r in rows)
+    assert md.split("## Safety, on the simulation's truth\n\n")[1].splitlines()[2:] == [
+        f"| runs completed | {done} of {n} |",
+        f"| trunk contacts (within the rotor-tip radius) | {sum(r['collisions'] for r in rows)} |",
+        "| closest approach to a trunk | no trunks |",                                  # grass
+        f"| furthest outside the fence | {max(r['fence_excursion_m'] for r in rows):.2f} m |",
+        f"| samples outside the altitude band | {sum(r['altitude_excursions'] for r in rows)} |",
+        f"| geofence breaches (PX4's) | {sum(r['geofence_breaches'] for r in rows)} |",
+        f"| runs whose vehicles all landed and disarmed | {landed} of {n} |",
+        f"| lowest coverage of the reachable free area | {100 * min(r['coverage'] for r in rows):.1f} % |"]
     summary = json.loads((local / "summary.json").read_text())
     assert summary["headline"]["vs_next_best_pct"] == pytest.approx(headline)
     assert [c["mean_s"] for c in summary["cells"]] == pytest.approx([mean["froshe"], mean["greedy"]])
@@ -220,6 +232,14 @@ def test_saved_heldout_grid_figures_are_its_rows():
     changed = [i for i, d in enumerate(rm["decision"]) if d is not None and i and rm["d_t"][i] != rm["d_t"][i - 1]]
     decided = [i for i, d in enumerate(rm["decision"]) if d is not None]
     assert len(changed) > 50 and len(decided) - len(changed) > 50
+    sf = summarise(rows)["safety"]                       # the forest's closest trunk and whose run
+    forest = [r for r in rows if r["world"] == "forest"]
+    closest = min(forest, key=lambda r: r["min_clearance_m"])
+    assert sf["min_clearance_m"] == closest["min_clearance_m"] and sf["recorded"]["min_clearance_m"] == len(forest)
+    assert sf["min_clearance_run"] == {k: closest[k] for k in ("world", "shape", "area_m2", "vehicles", "strategy", "seed")}
+    assert sf["recorded"]["geofence_breaches"] == 0                 # rows from before the field
+    assert "| geofence breaches (PX4's) | not recorded (rows from before the field existed) |" in \
+        markdown(summarise(rows), {})
     assert len(mon["moved"].get_offsets()) == len(changed)
     assert len(mon["kept"].get_offsets()) == len(decided) - len(changed)
     assert np.allclose(mon["d_t"].get_ydata(), rm["d_t"])
