@@ -398,8 +398,6 @@ def test_alerts_come_from_what_the_ground_station_hears():
     """Vehicles seen only through their MAVLink links: leaving OFFBOARD for POSCTL with no
     failsafe announced is a pilot (after FAILSAFE_TEXT_S), for LAND right after PX4's warning
     a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
-    from pymavlink.dialects.v20 import common as M
-
     from froshe_flight.clock import SimClock
     from froshe_flight.frames import GeoOrigin
     from froshe_flight.mavlink.link import LinkKind, MavlinkLink
