@@ -225,7 +225,7 @@ def plot_track(f: Flight, path, title: str) -> None:
     home_d = f.vehicle.fc.ground_down_m
     for ax, (i, sign, offset, name) in zip(
             (axes[0, 1], axes[1, 0], axes[1, 1]),
-            ((1, 1, 0.0, "north [m]"), (2, 1, 0.0, "east [m]"), (3, -1, home_d, "height above home [m]"))):
+            ((1, 1, 0.0, "north [m]"), (2, 1, 0.0, "east [m]"), (3, -1, home_d, "height above home [m]\n(home: the estimate at arming)"))):
         ax.plot(t, sign * (track[:, i] - offset), label="truth")
         ax.plot(t, sign * (track[:, i + 9] - offset), "--", label="estimate")
         ax.plot(t, sign * (track[:, i + 18] - offset), ":", label="setpoint")
