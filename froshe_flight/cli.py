@@ -255,6 +255,9 @@ def _gs(args: argparse.Namespace) -> int:
             raise UsageError(f"{option} {url}: {exc}") from None
     if args.restore:
         return _restore(urls, Path(args.restore))
+    if args.world is None:                  # never a default area over a real vehicle
+        raise UsageError("--world is required: a world file with the real area and origin, or "
+                         "forest / grass for a generated world flown by `froshe sitl` vehicles")
     world = resolve(args.world, args.area, args.seed, args.shape)
     _out_dir(args.out, "--out")
     env = "forest" if len(world.trees) or world.obstacles or args.world == "forest" else "grass"
@@ -463,7 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "companion driver); default: scans come over the vehicle link")
     gs.add_argument("--sitl", type=_SOME_COUNT, default=0,
                     help="also connect to N local `froshe sitl` instances on PX4's API ports")
-    gs.add_argument("--world", default="forest", help="world file giving the area of interest and origin")
+    gs.add_argument("--world", default=None,
+                    help="required: the area of interest and origin, a world file (a real flight) "
+                         "or forest / grass (a generated world, to fly `froshe sitl` vehicles)")
     gs.add_argument("--area", type=_AREA, default=1600,
                     help=f"generated world area, {MIN_AREA_M2:g}-{MAX_AREA_M2:.0f} m^2")
     gs.add_argument("--shape", choices=list(SHAPES), default="square", help="generated world's outline")

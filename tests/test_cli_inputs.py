@@ -126,7 +126,9 @@ def test_unusable_output_paths_are_one_line_errors_before_flying(tmp_path, capsy
               "--json /proc/x/r.json: its folder /proc/x: cannot write there"),
              (["explore", "--out", str(tmp_path / "o"), "--json", str(tmp_path)], "is a folder, give a file name"),
              (["fly", "--out", str(a_file)], f"--out {a_file}: exists and is not a folder"),
-             (["gs", "--connect", "foo://x", "--out", str(tmp_path / "g")], "unsupported connection scheme 'foo'")]
+             (["gs", "--connect", "foo://x", "--out", str(tmp_path / "g")], "unsupported connection scheme 'foo'"),
+             (["gs", "--connect", "udpin://127.0.0.1:14540", "--out", str(tmp_path / "g")],
+              "--world is required: a world file with the real area and origin, or forest / grass")]
     for argv, words in cases:
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
