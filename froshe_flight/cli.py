@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -261,16 +262,35 @@ def _gs(args: argparse.Namespace) -> int:
     world = resolve(args.world, args.area, args.seed, args.shape)
     _out_dir(args.out, "--out")
     env = "forest" if len(world.trees) or world.obstacles or args.world == "forest" else "grass"
+    config = MissionConfig(**ENVIRONMENT_LIMITS[env])
     if args.preflight:
         envelope = _out_file(args.envelope, "--envelope") if args.envelope else None
-        return _preflight(urls, world, args.max_home_distance, envelope,
-                          MissionConfig(**ENVIRONMENT_LIMITS[env]))
+        return _preflight(urls, world, args.max_home_distance, envelope, config)
+    # before any arming: the preflight, and the envelope put on every vehicle and verified,
+    # the vehicles' own values saved first (put back after the flight, or with --restore)
+    saved = Path(args.out) / ORIGINALS
+    if saved.exists():
+        raise UsageError(f"{saved}: parameters saved before an earlier flight were never put back; "
+                         f"run froshe gs --connect ... --restore {saved} first")
+    if _preflight(urls, world, args.max_home_distance, saved, config, wait_s=args.preflight_wait) \
+            != EXIT_COMPLETED:
+        print("no flight: preflight NO-GO, nothing armed")
+        if saved.exists():
+            _put_back(urls, saved, "after the NO-GO")
+        return EXIT_INCOMPLETE
     try:
-        record = run_gs(urls, world, args.strategy, Path(args.out),
-                        MissionConfig(**ENVIRONMENT_LIMITS[env]), args.seed, args.duration,
+        record = run_gs(urls, world, args.strategy, Path(args.out), config, args.seed, args.duration,
                         scan_urls=args.scan, web=_web_options(args))
     except WebServerError as exc:
+        _put_back(urls, saved, "no flight")
         raise _page_error(exc) from None
+    still_armed = [v["vehicle"] for v in record["vehicles"] if v["final_state"] not in ("done",)
+                   or "disarmed" not in (v.get("outcome") or "")]
+    if still_armed:
+        print(f"parameters NOT put back: vehicle(s) {', '.join(map(str, still_armed))} may still fly on "
+              f"the envelope's failsafes; once landed: froshe gs --connect ... --restore {saved}")
+    else:
+        _put_back(urls, saved, "after the flight")
     print(summary_table(record))
     print(f"Output: {args.out}/ (record.json, map.png, coverage.png, live_map.png, replay.npz, vehicle*.tlog; "
           f"watch it again: froshe replay {args.out})")
@@ -284,10 +304,12 @@ def _sessions(urls: list[str]):
 
 
 def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Path | None,
-               config) -> int:
+               config, wait_s: float = 0.0) -> int:
     """`froshe gs --preflight`: the go / no-go table per vehicle; never arms. With
     `--envelope FILE`, a GO vehicle's own values are saved to FILE, then the failsafe
-    parameters and the fence are put on it and read back; a mismatch is a NO-GO."""
+    parameters and the fence are put on it and read back; a mismatch is a NO-GO. `wait_s`:
+    how long a vehicle may take to come GO (an estimator converging, a GPS fix) before it
+    counts as NO-GO (before a flight)."""
     from froshe_flight.frames import GeoOrigin
     from missions.preflight import Envelope, fence_items, preflight, table
     from missions.runner import mission_area
@@ -295,7 +317,12 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
     geometry = mission_area(area, world.obstacles_geodetic(), origin, config)     # the flight's own
     go = True
     for i, session in enumerate(_sessions(urls)):
+        t_end = time.monotonic() + wait_s
         checks = preflight(session, area, origin, max_home_distance_m)
+        while not all(c.ok for c in checks) and time.monotonic() < t_end:
+            print(f"vehicle {i}: waiting for GO ({', '.join(c.item for c in checks if not c.ok)})")
+            time.sleep(1.0)
+            checks = preflight(session, area, origin, max_home_distance_m)
         if envelope is not None and all(c.ok for c in checks):
             env = Envelope(session, config.altitude_m, config.band_m)
             checks += env.save_originals(envelope, i)
@@ -307,6 +334,19 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
         session.link.close()
     print("preflight: GO" if go else "preflight: NO-GO")
     return EXIT_COMPLETED if go else EXIT_INCOMPLETE
+
+
+ORIGINALS = "vehicle-parameters.json"         # the vehicles' own values, saved before a flight
+
+
+def _put_back(urls: list[str], saved: Path, when: str) -> None:
+    """Restore the saved parameters; the file is kept (renamed *.restored.json) once they
+    are all read back, and left for --restore when not."""
+    print(f"putting the vehicles' own parameters back ({when}):")
+    if _restore(urls, saved) == EXIT_COMPLETED:
+        os.replace(saved, saved.with_name(saved.stem + ".restored.json"))
+    else:
+        print(f"not all put back: run froshe gs --connect ... --restore {saved}")
 
 
 def _restore(urls: list[str], path: Path) -> int:
@@ -485,6 +525,9 @@ def build_parser() -> argparse.ArgumentParser:
     gs.add_argument("--envelope", metavar="FILE", default=None,
                     help="with --preflight: save each vehicle's parameters to FILE, then set and "
                          "read back the failsafe parameters and the fence")
+    gs.add_argument("--preflight-wait", type=_POSITIVE, default=60.0,
+                    help="before a flight: seconds a vehicle may take to come GO (the preflight "
+                         "and envelope run before any arming)")
     gs.add_argument("--restore", metavar="FILE", default=None,
                     help="put back the parameters saved in FILE before a flight, read back, and exit")
     gs.set_defaults(func=_gs)

@@ -8,9 +8,14 @@ import os
 import re
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
+import time
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as M
 
 from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import UdpTransport
@@ -18,7 +23,10 @@ from froshe_flight.sitl import build_fleet, run_realtime
 from froshe_flight.sim.world import generate
 from ground_station.explore import ENVIRONMENT_LIMITS
 from ground_station.gs import run_gs
+from missions.preflight import failsafe_parameters
+from missions.runner import LAND_MODE as LAND
 from missions.runner import MissionConfig
+from tests.sitl_harness import Run
 
 
 def _free_port() -> int:
@@ -113,33 +121,112 @@ def test_never_connected_is_waiting_and_a_lost_link_is_reported_both_ways(tmp_pa
     assert "link_lost" in v0 and v0[v0.index("link_lost") + 1] != "done"     # it carried on
 
 
-def _gs(tmp_path, *extra):
+def _gs(tmp_path, *extra, connect=None):
     return subprocess.Popen([sys.executable, "-u", "-m", "froshe_flight.cli", "gs", "--connect",
-                             f"udpin://127.0.0.1:{_free_port()}", "--world", "grass", "--area", "100",
+                             connect or f"udpin://127.0.0.1:{_free_port()}", "--world", "grass", "--area", "100",
                              "--out", str(tmp_path / "gs"), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "MPLBACKEND": "Agg"})
 
 
-def test_gs_with_nothing_connected_exits_3_and_says_why(tmp_path):
-    proc = _gs(tmp_path, "--duration", "3")
+def test_gs_with_nothing_connected_is_a_no_go_and_exits_3(tmp_path):
+    proc = _gs(tmp_path, "--preflight-wait", "1")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 3 and "Traceback" not in err, err
-    assert "link lost" not in out and "link waiting" in out
-    assert "result: INCOMPLETE - duration 3 s reached; explored 0.0 %, short of the 99 % target; " \
-           "vehicle 0 never connected" in out
-    rec = json.loads((tmp_path / "gs" / "record.json").read_text())
-    assert (rec["status"], rec["completed"], rec["interrupted"]) == ("incomplete", False, False)
+    assert "NO  link             no HEARTBEAT from the autopilot in 3 s" in out
+    assert "no flight: preflight NO-GO, nothing armed" in out
+    assert not (tmp_path / "gs" / "record.json").exists()             # never flew: no record
+
+
+class Observer:
+    """A pymavlink ground station on PX4 SITL's API port once the ground station is gone."""
+
+    def __init__(self, port: int = 14540):
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=246,
+                                               dialect="common")
+        self.hb = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        assert self.hb is not None, "the vehicle is silent"
+        self.conn.target_system = self.hb.get_srcSystem()
+
+    def param(self, name: str) -> float:
+        for _ in range(5):
+            self.conn.mav.param_request_read_send(self.conn.target_system, 1, name.encode(), -1)
+            m = self.conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+            if m is not None and m.param_id == name:
+                if m.param_type == M.MAV_PARAM_TYPE_INT32:
+                    return float(struct.unpack("<i", struct.pack("<f", m.param_value))[0])
+                return m.param_value
+        raise AssertionError(f"{name} unanswered")
+
+    def until(self, test, timeout_s: float):
+        """The first HEARTBEAT (from the autopilot) for which test(hb) holds."""
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if m is not None and m.get_srcComponent() == 1 and test(m):
+                return time.monotonic(), m
+        raise AssertionError("the vehicle never got there")
+
+
+def test_gs_killed_mid_flight_leaves_the_vehicle_to_px4_and_restore_puts_everything_back(tmp_path):
+    """SIGKILL while exploring: nothing of the ground station survives, so PX4's own
+    envelope flies the vehicle -- offboard lost after COM_OF_LOSS_T (1 s) -> Land, then
+    disarm on the ground; `froshe gs --restore` then puts back every parameter the
+    envelope changed, each read back."""
+    world = ["--world", "grass", "--area", "1600", "--seed", "1"]
+    sitl = Run(["-m", "froshe_flight.cli", "sitl", "--vehicles", "1", *world, "--state-dir", str(tmp_path / "st")])
+    try:
+        sitl.wait_for("SITL running", timeout_s=30)
+        before = Observer()
+        names = list(failsafe_parameters(2.0, (1.0, 4.0)))
+        original = {n: before.param(n) for n in names}
+        before.conn.close()
+        gs = Run(["-m", "froshe_flight.cli", "gs", "--sitl", "1", *world, "--out", str(tmp_path / "gs")])
+        gs.wait_for("ok  fence", timeout_s=90)                            # the envelope is on
+        gs.wait_for("-> explore", timeout_s=90)
+        time.sleep(1.0)                                                   # mid-exploration
+        gs.proc.kill()
+        killed = time.monotonic()
+        gs.finish(10)
+        saved = tmp_path / "gs" / "vehicle-parameters.json"
+        assert json.loads(saved.read_text())["0"] == {n: [original[n], failsafe_parameters(2.0, (1.0, 4.0))[n][1]]
+                                                      for n in names}
+        px4 = Observer()
+        assert px4.param("COM_OBL_RC_ACT") == 4 and px4.param("GF_ACTION") == 2     # still the envelope's
+        t_land, _ = px4.until(lambda m: m.custom_mode == LAND, 10)                    # PX4's failsafe
+        assert t_land - killed < 4.0                                      # 1 s + heartbeat + slack
+        px4.until(lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, 40)     # landed, disarmed
+        px4.conn.close()
+        restore = Run(["-m", "froshe_flight.cli", "gs", "--sitl", "1", "--restore", str(saved)])
+        assert restore.finish(60) == 0
+        after = Observer()
+        assert {n: after.param(n) for n in names} == original
+        after.conn.close()
+    finally:
+        sitl.proc.terminate()
+        sitl.finish(20)
 
 
 def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
-    proc = _gs(tmp_path)
-    for line in proc.stdout:                                  # the first status view
-        if "fleet: explored" in line:
-            break
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143 and "Traceback" not in err, err
-    assert "-- interrupted by SIGTERM: aborting all vehicles" in out and "result: INTERRUPTED" in out
-    rec = json.loads((tmp_path / "gs" / "record.json").read_text())
-    assert (rec["status"], rec["interrupted"], rec["signal"]) == ("interrupted", True, "SIGTERM")
+    """SIGTERM in flight: every vehicle still under mission control lands, the record says
+    interrupted, and the vehicles' own parameters are put back once they are down."""
+    world = ["--world", "grass", "--area", "1600", "--seed", "1"]
+    sitl = Run(["-m", "froshe_flight.cli", "sitl", "--vehicles", "1", *world, "--state-dir", str(tmp_path / "st")])
+    try:
+        sitl.wait_for("SITL running", timeout_s=30)
+        gs = Run(["-m", "froshe_flight.cli", "gs", "--sitl", "1", *world, "--out", str(tmp_path / "gs")])
+        gs.wait_for("-> explore", timeout_s=90)
+        gs.proc.send_signal(signal.SIGTERM)
+        assert gs.finish(120) == 143
+        out = "\n".join(line for _, line in gs.lines)
+        assert "Traceback" not in out
+        assert "-- interrupted by SIGTERM: aborting all vehicles" in out and "result: INTERRUPTED" in out
+        assert "putting the vehicles' own parameters back (after the flight)" in out
+        rec = json.loads((tmp_path / "gs" / "record.json").read_text())
+        assert (rec["status"], rec["interrupted"], rec["signal"]) == ("interrupted", True, "SIGTERM")
+        assert "aborted, disarmed" in rec["vehicles"][0]["outcome"]
+        assert (tmp_path / "gs" / "vehicle-parameters.restored.json").exists()
+        assert not (tmp_path / "gs" / "vehicle-parameters.json").exists()
+    finally:
+        sitl.proc.terminate()
+        sitl.finish(20)

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as M
 from ground_station.replay import Replay
 from ground_station.web.server import LiveFeed, WebServer
 from missions.map_picture import CLASS_COLOURS, MapFrame
+from tests.sitl_harness import Run
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
@@ -29,45 +30,6 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 needs_browser = pytest.mark.skipif(not CHROMIUM.exists() and not os.environ.get("CI"),
                                    reason="Debian's chromium is not installed (.ci/run installs it)")
-
-
-class Run:
-    """A `froshe` process whose stdout lines are kept with their wall-clock arrival time."""
-
-    def __init__(self, argv: list[str]):
-        env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg"}
-        self.proc = subprocess.Popen([sys.executable, "-u", *argv], cwd=REPO, env=env, text=True,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        self.lines: list[tuple[float, str]] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.append((time.monotonic(), line.rstrip()))
-
-    def wait_for(self, text: str, timeout_s: float = 60.0) -> tuple[float, str]:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            for w, line in self.lines:
-                if text in line:
-                    return w, line
-            if self.proc.poll() is not None and not self._reader.is_alive():
-                break
-            time.sleep(0.02)
-        raise AssertionError(f"no line with {text!r}; output:\n" + "\n".join(s for _, s in self.lines[-30:]))
-
-    def url(self) -> str:
-        _, line = self.wait_for("live page: ") if "replay" not in " ".join(self.proc.args) else \
-            self.wait_for("Replay of ")
-        return next(word for word in line.split() if word.startswith("http://"))
-
-    def finish(self, timeout_s: float = 180.0) -> int:
-        try:
-            return self.proc.wait(timeout=timeout_s)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
 
 
 @pytest.fixture(scope="module")
