@@ -1,5 +1,6 @@
 """The mission's own guards, flown in lockstep through the whole stack: one vehicle's battery
-falls below PX4's BAT_LOW_THR (it flies home inside the 1-4 m band and lands; the others
+falls below PX4's BAT_LOW_THR (SIM_BAT_MIN_PCT lowered, as one tests low-battery behaviour in
+PX4 SITL) (it flies home inside the 1-4 m band and lands; the others
 finish), and one vehicle's LiDAR stops (it holds where it can stop, then lands)."""
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ def test_a_low_battery_sends_that_vehicle_home_inside_the_band_and_the_other_fin
     def drain(t, fleet, missions):
         bat = fleet.autopilots[0].commander.battery
         if t >= 22.0 and bat.remaining > 0.14:
+            bat.params["SIM_BAT_MIN_PCT"] = 0.0             # PX4 SITL's floor (50 %) lowered
             bat.consumed_mah = 0.86 * bat.params["BAT1_CAPACITY"]      # 14 % left
     rec = _fly(tmp_path, drain)
     v0, v1 = rec["vehicles"]

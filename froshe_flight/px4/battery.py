@@ -1,4 +1,6 @@
-"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters)."""
+"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters), down to
+PX4 SITL's SIM_BAT_MIN_PCT (50 % by default, as PX4 SITL: a long simulated flight is not cut
+short by its battery unless the parameter is lowered, e.g. to test low-battery behaviour)."""
 from __future__ import annotations
 
 from froshe_flight.px4.params import Params
@@ -23,7 +25,8 @@ class Battery:
         if self.failed:
             return 0.0
         cap = self.params["BAT1_CAPACITY"]
-        return max(0.0, 1.0 - self.consumed_mah / cap) if cap > 0 else 1.0
+        charge = max(0.0, 1.0 - self.consumed_mah / cap) if cap > 0 else 1.0
+        return max(charge, self.params["SIM_BAT_MIN_PCT"] / 100.0)    # PX4 SITL's floor
 
     @property
     def cell_voltage_v(self) -> float:
