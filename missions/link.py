@@ -105,6 +105,44 @@ class RealtimeLink:
         self.conn.close()
 
 
+class TimeSync:
+    """The offset of a remote clock from ours, from TIMESYNC round trips (as PX4 and MAVROS
+    estimate a companion's clock): every `period_s` a request carries our time in ts1 (ns,
+    tc1 = 0); the answer's tc1 is the remote's time as it answered, taken to be the middle
+    of the round trip, so each sample is off by at most half its round trip. Of the last
+    `window` samples the one with the shortest round trip is the estimate (the least
+    delayed, as NTP does)."""
+
+    def __init__(self, link, period_s: float = 1.0, window: int = 10, max_rtt_s: float = 0.5):
+        self.link, self.period_s, self.max_rtt_s = link, period_s, max_rtt_s
+        self.samples: list[tuple[float, float]] = []          # (round trip, offset) in s
+        self.window = window
+        self._next_s = -float("inf")
+
+    @property
+    def offset_s(self) -> float | None:
+        """Remote time minus ours (s), None before the first answer."""
+        return min(self.samples)[1] if self.samples else None
+
+    @property
+    def rtt_s(self) -> float | None:
+        return min(self.samples)[0] if self.samples else None
+
+    def tick(self, now_s: float) -> None:
+        if now_s >= self._next_s:
+            self._next_s = now_s + self.period_s
+            self.link.send(mavlink.MAVLink_timesync_message(0, int(now_s * 1e9)))
+
+    def handle(self, msg, now_s: float) -> None:
+        if msg.get_type() != "TIMESYNC" or msg.tc1 <= 0:
+            return
+        sent_s = msg.ts1 / 1e9
+        rtt = now_s - sent_s
+        if not 0.0 <= rtt <= self.max_rtt_s:               # not an answer to a recent request
+            return
+        self.samples = (self.samples + [(rtt, msg.tc1 / 1e9 - (sent_s + now_s) / 2.0)])[-self.window:]
+
+
 @dataclass
 class PendingCommand:
     command: int

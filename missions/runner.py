@@ -44,7 +44,7 @@ from froshe_flight.frames import GeoOrigin
 from froshe_flight.mavlink.parameters import encode as encode_param
 from missions.area import Area, braking_margin_m, inner_or_self, nearest_inside, to_plane
 from missions.guard import SetpointGuard
-from missions.link import CommandSender
+from missions.link import CommandSender, TimeSync
 from missions.mapping import MapBuilder, OccupancyGrid
 from missions.planner import PathPlanner, TrajectoryFollower, stopping_point
 from missions.preflight import fence_items
@@ -174,6 +174,11 @@ class Mission:
         self.vehicle, self.link, self.cfg, self.log = vehicle, ControlGate(link), config, log
         self.scan_link = scan_link            # a companion LiDAR's own connection, if any
         self._boot_offset_s: float | None = None   # our clock - the vehicle's boot clock
+        # a companion's scans are stamped in its own clock: TIMESYNC with it and with the
+        # vehicle carries them into the vehicle's boot clock, the poses' (MAVROS does the same)
+        self.vehicle_sync = TimeSync(self.link) if scan_link is not None else None
+        self.scan_sync = TimeSync(scan_link) if scan_link is not None else None
+        self.scans_stamped_on_arrival = 0      # companion scans before both clocks were known
         self.area_latlon = np.asarray(area_latlon, dtype=float)
         self.map_origin = map_origin
         self.geometry = mission_area(self.area_latlon, obstacles_latlon, map_origin, config)
@@ -276,6 +281,8 @@ class Mission:
             self._outage_end_s = now
         self.last_heard_s = now
         self.cmd.handle(m)
+        if self.vehicle_sync is not None:
+            self.vehicle_sync.handle(m, now)
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.last_heartbeat_s = now
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -318,12 +325,23 @@ class Mission:
                 self.last_scan_s = now
 
     def _handle_scan_link(self, m) -> None:
-        """OBSTACLE_DISTANCE from the separate LiDAR connection, restamped on arrival in the
-        vehicle's boot clock so it meets the poses from the vehicle link."""
-        if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None or self._boot_offset_s is None:
+        """OBSTACLE_DISTANCE from the separate LiDAR connection, its time_usec (the companion's
+        clock) carried into the vehicle's boot clock with both TIMESYNC offsets, so it meets
+        the poses from the vehicle link; until both are known, stamped on arrival."""
+        now = self.link.now_s()
+        self.scan_sync.handle(m, now)
+        if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None:
             return
-        self.builder.handle(m, scan_time_us=int(round((self.link.now_s() - self._boot_offset_s) * 1e6)))
-        self.last_scan_s = self.link.now_s()
+        lidar, vehicle = self.scan_sync.offset_s, self.vehicle_sync.offset_s
+        if lidar is not None and vehicle is not None:
+            t_us = int(round((m.time_usec / 1e6 - lidar + vehicle) * 1e6))
+        elif self._boot_offset_s is not None:
+            t_us = int(round((now - self._boot_offset_s) * 1e6))
+            self.scans_stamped_on_arrival += 1
+        else:
+            return
+        self.builder.handle(m, scan_time_us=t_us)
+        self.last_scan_s = now
 
     # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
@@ -334,6 +352,9 @@ class Mission:
                 self._handle_scan_link(m)
         self.cmd.tick()
         now = self.link.now_s()
+        if self.scan_sync is not None and self.state not in (State.DONE, State.PILOT):
+            self.vehicle_sync.tick(now)
+            self.scan_sync.tick(now)
         if now >= self._next_heartbeat_s and self.state != State.DONE:
             # the ground station's 1 Hz HEARTBEAT: PX4's data-link check (NAV_DLL_ACT) watches it
             self._next_heartbeat_s = now + 1.0

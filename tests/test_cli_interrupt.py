@@ -58,7 +58,7 @@ def test_sigint_30_s_in_lands_the_fleet_and_records_what_was_measured(tmp_path):
     assert code == 130 and "Traceback" not in err, err
     assert "interrupted by SIGINT: landing the vehicles" in printed
     assert "result: INTERRUPTED - interrupted by SIGINT; explored" in printed      # the summary
-    assert re.search(r"^\s+0\s+[\d.]+\s+\d+\s+\d+\s+\d+\s+\d+\s+\d+\s+done$", printed, re.M)
+    assert re.search(r"^\s+0\s+[\d.]+\s+\d+\s+\d+\s+\d+\s+\d+\s+\d+\s+\d+\s+done$", printed, re.M)
     rec = _strict_json(out / "record.json")
     assert (rec["status"], rec["interrupted"], rec["signal"], rec["completed"]) == \
         ("interrupted", True, "SIGINT", False)

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as M
 
 from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import UdpTransport
-from froshe_flight.sitl import build_fleet, run_realtime
+from froshe_flight.sitl import build_fleet, build_world_fleet, run_realtime
 from froshe_flight.sim.world import generate
 from ground_station.explore import ENVIRONMENT_LIMITS
 from ground_station.gs import run_gs
@@ -230,3 +230,47 @@ def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
     finally:
         sitl.proc.terminate()
         sitl.finish(20)
+
+
+def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
+    """`--scan URL`: the LiDAR's OBSTACLE_DISTANCE on a link of its own, stamped in the
+    companion's clock (here the vehicle's second MAVLink link, whose clock is the simulation's).
+    TIMESYNC with both ends carries each scan into the vehicle's boot clock: the estimated
+    offsets match the true one (simulation clock - ours) and the area is mapped."""
+    world = generate("grass", 400, seed=0)
+    fleet = build_world_fleet(world, 1, state_dir=tmp_path / "st")
+    gs_port, scan_port = _free_port(), _free_port()
+    ap = fleet.autopilots[0]
+    ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
+    lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", scan_port)), LinkKind.NORMAL, "lidar")
+    lidar.intervals_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 200_000          # the companion's 5 Hz
+    lidar.next_due_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 0
+    done = threading.Event()
+    sim = threading.Thread(target=run_realtime, args=(fleet, 1.0), kwargs={"stop": done.is_set}, daemon=True)
+    sim.start()
+    seen = {}
+    import ground_station.gs as gs_module
+    make = gs_module.Mission
+
+    def keep(*a, **k):
+        m = make(*a, **k)
+        seen.setdefault("missions", []).append(m)
+        return m
+    gs_module.Mission = keep
+    try:
+        rec = run_gs([f"udpin:127.0.0.1:{gs_port}"], world, "greedy", tmp_path / "gs",
+                     MissionConfig(**ENVIRONMENT_LIMITS["grass"]), duration_s=120.0, log=lambda s: None,
+                     map_every_s=1e9, scan_urls=[f"udpin:127.0.0.1:{scan_port}"])
+        truth = fleet.sim.clock.time_s - time.monotonic()
+    finally:
+        gs_module.Mission = make
+        done.set()
+        sim.join(timeout=10)
+        fleet.close()
+    m = seen["missions"][0]
+    lidar_offset, vehicle_offset = m.scan_sync.offset_s, m.vehicle_sync.offset_s
+    assert abs(lidar_offset - truth) < 0.05 and abs(vehicle_offset - truth) < 0.05, (lidar_offset, truth)
+    assert m.scan_sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
+    assert rec["completed"] and rec["fleet"]["explored_fraction"] >= 0.99
+    scans = rec["vehicles"][0]["scans"]
+    assert scans["inserted"] > 20 and scans["dropped_stale"] <= 0.05 * scans["inserted"], scans
