@@ -213,7 +213,7 @@ def _explore(args: argparse.Namespace) -> int:
     opt = ExploreOptions(world=args.world, area_m2=args.area, shape=args.shape, vehicles=args.vehicles,
                          strategy=args.strategy, seed=args.seed, out=out,
                          tlogs=args.tlogs, time_cap_s=args.time_cap, airframes=tuple(args.airframe.split(",")),
-                         web=web, pace=pace or None)
+                         web=web, pace=pace or None, terminal=sys.stdin if sys.stdin.isatty() else None)
     world = prepare_world(opt)
     _out_dir(opt.out, "--out")
     json_path = _out_file(args.json, "--json") if args.json else None
@@ -280,7 +280,7 @@ def _gs(args: argparse.Namespace) -> int:
         return EXIT_INCOMPLETE
     try:
         record = run_gs(urls, world, args.strategy, Path(args.out), config, args.seed, args.duration,
-                        scan_urls=args.scan, web=_web_options(args))
+                        scan_urls=args.scan, web=_web_options(args), terminal=sys.stdin)
     except WebServerError as exc:
         _put_back(urls, saved, "no flight")
         raise _page_error(exc) from None

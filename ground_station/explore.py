@@ -64,6 +64,7 @@ class ExploreOptions:
     separate_scan_link: bool = False        # scans on a companion-LiDAR link, not the vehicle's
     strategy_params: dict | None = None     # FroShe parameter overrides / baseline settings
     on_step: Callable | None = None         # test hook: f(t, fleet, missions) at mission rate
+    terminal: object = None                 # a text stream of typed operator commands
     web: WebOptions | None = None           # serve the live ground-station page
     pace: float | None = None               # cap the real-time factor (a person watching)
 
@@ -144,7 +145,7 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
     gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
                      log=log if opt.progress else (lambda s: None))
     run = run_info(opt, world)
-    console = OperatorConsole(gs, missions, run, page=page, pace=opt.pace, log=log)
+    console = OperatorConsole(gs, missions, run, page=page, pace=opt.pace, log=log, terminal=opt.terminal)
     fence = missions[0].geometry.fence                # the missions' own, in world coordinates
     truth = {"min_clearance": math.inf, "collisions": 0, "alt_exc": 0, "fence_exc": 0.0}
     tracks = [[] for _ in missions]

@@ -52,10 +52,11 @@ def status_lines(missions, gs, now) -> list[str]:
 def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: MissionConfig,
            seed: int = 0, duration_s: float | None = None, log=print, map_every_s: float = 5.0,
            stop=None, scan_urls: list[str] | None = None, explored_target: float = 0.99,
-           web: WebOptions | None = None) -> dict:
+           web: WebOptions | None = None, terminal=None) -> dict:
     """`scan_urls[i]`, when given, is vehicle i's separate LiDAR connection (a companion
     driver sending OBSTACLE_DISTANCE); otherwise its scans come over its vehicle link.
-    `stop()` true aborts the run like a signal (the record is marked interrupted)."""
+    `stop()` true aborts the run like a signal (the record is marked interrupted);
+    `terminal`, a text stream of the operator's typed commands (ground_station.terminal)."""
     origin = GeoOrigin(*world.home)
     area_latlon = world.area_geodetic()
     scan_urls = list(scan_urls or [])
@@ -80,7 +81,7 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
                      explored_target=explored_target, log=log)
     run = {"world": world.name, "area_m2": None, "strategy": strategy_name, "vehicles": len(urls),
            "seed": seed, "connections": urls}
-    console = OperatorConsole(gs, missions, run, page=page, log=log)
+    console = OperatorConsole(gs, missions, run, page=page, log=log, terminal=terminal)
     t0 = time.monotonic()
     next_view = next_map = 0.0
     aborted, stop_reason, stopped_at = False, None, None

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ground_station.fleet_view import FleetView
 from ground_station.replay import ReplayRecorder
+from ground_station.terminal import HELP, TerminalCommands
 from missions.runner import State
 
 SAMPLE_S = 0.5          # replay frames and tracks, run time
@@ -64,8 +65,12 @@ class LivePage:
 
 class OperatorConsole:
     def __init__(self, coordinator, missions, run: dict, page: LivePage | None = None,
-                 pace: float | None = None, log=print, wall=time.monotonic):
+                 pace: float | None = None, log=print, wall=time.monotonic, terminal=None):
+        """`terminal`: a text stream of typed commands (ground_station.terminal), or None."""
         self.gs, self.missions, self.log, self.wall = coordinator, missions, log, wall
+        self.terminal = TerminalCommands(terminal, len(missions), log) if terminal is not None else None
+        if self.terminal is not None:
+            log(f"[gs] {HELP}")
         self.view = FleetView(coordinator, missions, run)
         self.recorder = ReplayRecorder(run)
         self.commands: list[dict] = []
@@ -106,6 +111,9 @@ class OperatorConsole:
                 self._next_publish = self.wall() + PUBLISH_S
                 self._publish(now)
             for command in self.feed.drain():
+                self._apply(command, now)
+        if self.terminal is not None:
+            for command in self.terminal.drain():
                 self._apply(command, now)
         if self.pacer is not None:
             if self.holding():

@@ -5,6 +5,8 @@ finish), and one vehicle's LiDAR stops (it holds where it can stop, then lands).
 from __future__ import annotations
 
 import math
+import os
+import time
 
 from ground_station.explore import ExploreOptions, run_explore
 
@@ -50,3 +52,29 @@ def test_a_silent_lidar_holds_the_vehicle_then_lands_it(tmp_path):
     assert v0["final_state"] == "done" and v0["landed_at_end"] and not v0["armed_at_end"]
     assert v1["outcome"] == "landed and disarmed (over home)"
     assert rec["truth"]["collisions"] == 0 and rec["fleet"]["explored_fraction"] >= 0.99
+
+
+def test_a_typed_abort_lands_that_vehicle_and_the_other_explores_on(tmp_path):
+    """The operator types `abort 1` (and a line that is no command) at the terminal: vehicle
+    1 lands, vehicle 0 finishes the area; the record lists the command."""
+    read, write = os.pipe()
+    typed = os.fdopen(write, "w", buffering=1)
+    log = []
+
+    def type_in(t, fleet, missions):
+        if t >= 22.0 and not missions[1].abort_requested and not log.count("typed"):
+            log.append("typed")
+            typed.write("hello\nabort 7\nabort 1\n")
+            for _ in range(200):                      # the reader thread has it before we go on
+                if missions[1].abort_requested:
+                    break
+                time.sleep(0.01)
+    rec = run_explore(ExploreOptions(world="forest", area_m2=900, vehicles=2, seed=5, out=tmp_path,
+                                     progress=False, time_cap_s=400, on_step=type_in,
+                                     terminal=os.fdopen(read)), log=log.append)
+    v0, v1 = rec["vehicles"]
+    assert [tuple(t[1:3]) for t in v1["transitions"]].count(("explore", "abort")) == 1
+    assert v1["outcome"].startswith("aborted, disarmed") and v1["landed_at_end"]
+    assert v0["outcome"] == "landed and disarmed (over home)" and rec["fleet"]["explored_fraction"] >= 0.99
+    assert [c["action"] for c in rec["fleet"]["operator_commands"]] == ["abort"]
+    assert any("not a command: 'hello'" in s for s in log) and any("no vehicle 7 (vehicles 0-1)" in s for s in log)
