@@ -132,6 +132,8 @@ def run_one(config: dict) -> dict:
             "geofence_breaches": truth.get("geofence_breaches", 0),
             "all_landed_disarmed": all(v["landed_at_end"] and not v["armed_at_end"] for v in rec["vehicles"]),
             "path_length_m": [v["path_length_m"] for v in rec["vehicles"]],
+            "vehicle_figures": [v["figures"] for v in rec["vehicles"]],
+            "map_redundancy": fleet["map_redundancy"],
             "coverage_curve": fleet["coverage_curve"],
             "mode_switches": [v.get("mode_switches", []) for v in rec["vehicles"]],
             "role_switches": [v.get("role_switches") for v in rec["vehicles"]],

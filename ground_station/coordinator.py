@@ -12,11 +12,32 @@ drops out of the allocation too, left to its mission's recovery rule (missions.r
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from missions.frontiers import extract_frontiers
 from missions.mapping import merge
 from missions.runner import State
 from missions.strategies import RobotState
+
+STOPPED_M_S = 0.2            # slower than this while exploring counts as stopped
+FAR_FROM_FRONTIER_M = 10.0   # the LiDAR's range: farther than this from every frontier cell
+
+
+@dataclass
+class VehicleFigures:
+    """Where a vehicle's exploring time went (issue 18): sampled at the frontier rate."""
+    explore_s: float = 0.0
+    stopped_s: float = 0.0
+    far_from_frontier_s: float = 0.0
+
+    def as_dict(self, explore_path_m: float) -> dict:
+        d = {k: round(v, 1) for k, v in asdict(self).items()}
+        d["explore_path_m"] = round(explore_path_m, 1)
+        d["mean_speed_m_s"] = round(explore_path_m / self.explore_s, 3) if self.explore_s else None
+        return d
+
 
 IDLE = (State.DONE, State.LINK_LOST, State.CONNECT, State.PILOT)   # states that no longer hold a run
 
@@ -45,6 +66,7 @@ class Coordinator:
         self.link = ["waiting"] * len(missions)
         self.link_events: list[tuple[float, int, str]] = []     # (time, vehicle, "lost"/"back")
         self._exploring: set[int] = set()
+        self.figures = [VehicleFigures() for _ in missions]
 
     def alive(self, i: int, now: float) -> bool:
         return self.missions[i].link_state(now) == "ok"
@@ -103,6 +125,7 @@ class Coordinator:
         if not robots:
             return
         self.frontiers = extract_frontiers(self.shared, min_cells=3)
+        self._sample_figures(robots)
         d = self.strategy.decide(self.shared, self.frontiers, robots, now)
         self.decision = d
         for i, mode in d.debug.get("modes", {}).items():
@@ -119,6 +142,25 @@ class Coordinator:
                 m.finish_requested = True
             else:
                 m.assign(d.targets.get(i))
+
+    def _sample_figures(self, robots) -> None:
+        cells = [f.cells for f in self.frontiers]
+        xy = np.column_stack(self.shared.centre_of(*np.concatenate(cells).T)) if cells else None
+        for r in robots:
+            m, fig = self.missions[r.robot_id], self.figures[r.robot_id]
+            fig.explore_s += self.period
+            if math.hypot(*m.vel_xy) < STOPPED_M_S:
+                fig.stopped_s += self.period
+            if xy is not None and np.min(np.hypot(xy[:, 0] - r.xy[0], xy[:, 1] - r.xy[1])) \
+                    > FAR_FROM_FRONTIER_M:
+                fig.far_from_frontier_s += self.period
+
+    def map_redundancy(self) -> float | None:
+        """Sum over the vehicles of the cells each mapped itself, over the cells mapped by any:
+        1 when no two vehicles mapped the same cell, n when all mapped the same ones."""
+        union = np.count_nonzero(self.shared.known & self.shared.area_mask)
+        own = sum(np.count_nonzero(m.grid.known & m.grid.area_mask) for m in self.missions)
+        return round(own / union, 3) if union else None
 
     def abort_all(self, why: str = "operator abort") -> None:
         """Every mission aborts (lands, or RTL on grass); `why` goes into its record."""

@@ -240,7 +240,8 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
                   "max_fence_excursion_m": round(truth["fence_exc"], 3),
                   "geofence_breaches": sum(ap.commander.geofence.breaches for ap in fleet.autopilots)},
     }
-    record["vehicles"] = vehicle_entries(missions, gs.mode_time, gs.role_switches, gs.mode_switches)
+    record["vehicles"] = vehicle_entries(missions, gs.mode_time, gs.role_switches, gs.mode_switches, gs.figures)
+    record["fleet"]["map_redundancy"] = gs.map_redundancy()
     if trace := gs.strategy.trace():                                # FroShe's rate monitor
         record["strategy_trace"] = trace
     for entry, unit in zip(record["vehicles"], fleet.units):      # simulation truth

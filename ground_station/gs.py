@@ -121,7 +121,8 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
                         "links_lost": sorted(gs.lost), "link_events": gs.link_events,
                         "alerts": console.alerts, "operator_commands": console.commands},
               "vehicles": []}
-    record["vehicles"] = vehicle_entries(missions, gs.mode_time, gs.role_switches, gs.mode_switches)
+    record["vehicles"] = vehicle_entries(missions, gs.mode_time, gs.role_switches, gs.mode_switches, gs.figures)
+    record["fleet"]["map_redundancy"] = gs.map_redundancy()
     if trace := gs.strategy.trace():                                # FroShe's rate monitor
         record["strategy_trace"] = trace
     for m in missions:

@@ -127,10 +127,11 @@ def finite(x: float) -> float | None:
 
 
 def vehicle_entries(missions, mode_time, role_switches: dict | None = None,
-                    mode_switches: list | None = None) -> list[dict]:
+                    mode_switches: list | None = None, figures: list | None = None) -> list[dict]:
     """The per-vehicle part of a run record, from each mission's own record; `role_switches`
     (strategies with roles, FAME) adds a count per vehicle, other records stay as they were;
-    `mode_switches`, each vehicle's (time, new mode) from the strategy (FroShe)."""
+    `mode_switches`, each vehicle's (time, new mode) from the strategy (FroShe); `figures`,
+    where each vehicle's exploring time went (the coordinator's VehicleFigures)."""
     out = []
     for i, m in enumerate(missions):
         r = m.finalize_record()
@@ -139,6 +140,8 @@ def vehicle_entries(missions, mode_time, role_switches: dict | None = None,
                     "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
                     "final_state": m.state.value, "outcome": r.outcome, "failsafes": r.failsafes,
                     "link": m.link_state(m.link.now_s())})
+        if figures is not None:
+            out[-1]["figures"] = figures[i].as_dict(r.explore_path_m)
         if r.pilot:
             out[-1]["pilot"] = {**r.pilot, "withheld": m.link.withheld}
         if role_switches and i in role_switches:

@@ -150,6 +150,7 @@ class MissionRecord:
     vehicle: int
     transitions: list = field(default_factory=list)
     path_length_m: float = 0.0
+    explore_path_m: float = 0.0                        # of it, flown while exploring
     mode_time_s: dict = field(default_factory=dict)
     setpoints: dict = field(default_factory=dict)
     scans: dict = field(default_factory=dict)
@@ -295,7 +296,10 @@ class Mission:
                 self._boot_offset_s = offset
             p = (m.x, m.y, m.z)
             if self._prev_pos is not None and self.armed:
-                self.record.path_length_m += math.dist(p, self._prev_pos)
+                step = math.dist(p, self._prev_pos)
+                self.record.path_length_m += step
+                if self.state == State.EXPLORE:
+                    self.record.explore_path_m += step
             self._prev_pos = self.pos = p
             self.vel_xy = (m.vx, m.vy)
         elif t == "ATTITUDE":

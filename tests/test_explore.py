@@ -222,3 +222,22 @@ def test_a_link_that_comes_back_is_reported_and_the_vehicle_resumes(tmp_path, ou
         assert [(e[1], e[2]) for e in events] == [(0, "lost"), (0, "back")]
         assert 31.0 < events[0][0] < 33.5 and 30.0 + outage_s <= events[1][0] < 30.0 + outage_s + 1.5
         assert sum("vehicle 0 link lost" in s for s in lines) == sum("vehicle 0 link back" in s for s in lines) == 1
+
+
+def test_the_record_says_where_each_vehicles_exploring_time_went(tmp_path):
+    """Per vehicle: time exploring (as its transitions say), path and mean speed while
+    exploring (within the forest's 1 m/s), time stopped and far from every frontier; for the
+    fleet, how often the same cell was mapped (sum of own maps over their union, 1..n)."""
+    rec = run_explore(ExploreOptions(world="forest", area_m2=400, vehicles=2, seed=5, out=tmp_path,
+                                     progress=False))
+    assert rec["completed"]
+    for v in rec["vehicles"]:
+        f, tr = v["figures"], v["transitions"]
+        entered = next(t[0] for t in tr if t[2] == "explore")
+        left = next(t[0] for t in tr if t[1] == "explore")
+        assert abs(f["explore_s"] - (left - entered)) <= 1.5             # sampled at 1 Hz
+        assert 0 < f["explore_path_m"] < v["path_length_m"]
+        assert f["mean_speed_m_s"] == pytest.approx(f["explore_path_m"] / f["explore_s"], abs=5e-3)   # rounding
+        assert 0.2 < f["mean_speed_m_s"] <= 1.0
+        assert 0 <= f["stopped_s"] <= f["explore_s"] and 0 <= f["far_from_frontier_s"] <= f["explore_s"]
+    assert 1.0 <= rec["fleet"]["map_redundancy"] <= 2.0
