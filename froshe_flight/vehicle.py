@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pymavlink.dialects.v20 import common as M
+from froshe_flight.mavlink.dialect import mavlink as M
 
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin

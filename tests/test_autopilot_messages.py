@@ -99,6 +99,7 @@ def test_refusals_get_px4_acks(tmp_path):
 def test_arm_refused_without_gps_fix(tmp_path):
     fleet, (c,) = _fleet(tmp_path)
     _ready(c, fleet.autopilots[0])
+    c.send(M.MAVLink_param_set_message(1, 1, b"COM_ARM_WO_GPS", *encode(0, "int32")))  # deny
     c.send(M.MAVLink_param_set_message(1, 1, b"SIM_GPS_BLOCK", *encode(1, "int32")))
     c.run(2.0)
     msgs = []

@@ -5,7 +5,7 @@ matching message arrives or a simulated timeout passes. Used by the mission link
 """
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.mavlink.link import LinkKind, MavlinkLink
 from froshe_flight.mavlink.transport import MemoryTransport

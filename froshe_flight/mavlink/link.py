@@ -5,7 +5,7 @@ import enum
 import struct
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 #: tlog timestamps: a fixed epoch plus simulated time (the wall clock never enters)
 EPOCH_BASE_US = 1_767_225_600_000_000        # 2026-01-01T00:00:00Z

@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 M = mavlink
 RETRY_S = 0.25          # re-request a missing item after this long (simulated time)

@@ -7,7 +7,7 @@ the emulated autopilot (encode) and the mission side (decode), which sees only M
 from __future__ import annotations
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 UINT16_MAX = 65535
 OBSTACLE_DISTANCE_BEAMS = 72          # distances[] per OBSTACLE_DISTANCE message

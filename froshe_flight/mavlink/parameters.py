@@ -6,7 +6,7 @@ import os
 import struct
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.errors import ParamError
 from froshe_flight.px4.params import Params

@@ -13,7 +13,7 @@ import os
 import struct
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 KEY_FILE = "mavlink-signing-key.bin"
 _UNSIGNED_OK = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS})

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.frames import euler_from_quat, quat_to_dcm, rotate_transposed
 from froshe_flight.mavlink.link import EPOCH_BASE_US, LinkKind
-from froshe_flight.px4.modes import Px4Mode, base_mode
+from froshe_flight.px4.modes import MODE_NAMES, NAV_STATE, STANDARD_MODE, Px4Mode, base_mode
 
 M = mavlink
 UINT16_MAX = 65535
@@ -163,7 +163,8 @@ def battery_status(ap):
               M.MAV_BATTERY_CHARGE_STATE_CRITICAL if rem < p["BAT_CRIT_THR"] else
               M.MAV_BATTERY_CHARGE_STATE_LOW if rem < p["BAT_LOW_THR"] else
               M.MAV_BATTERY_CHARGE_STATE_OK)
-    t_left = int(rem * p["BAT1_CAPACITY"] * 3.6 / max(bat.current_a, 0.1))
+    t_left = int(rem * p["BAT1_CAPACITY"] * 3.6 / max(bat.current_a, 0.1)) \
+        if p["BAT1_CAPACITY"] > 0 else 0                     # 0: unknown (no capacity set)
     return M.MAVLink_battery_status_message(
         0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, cells,
         int(bat.current_a * 100), int(bat.consumed_mah), -1, int(round(rem * 100)), t_left,
@@ -323,6 +324,58 @@ def autopilot_version(ap):
         list(uid.to_bytes(8, "little")) + [0] * 10)
 
 
+def current_mode(ap):
+    """CURRENT_MODE (development dialect) as PX4's CURRENT_MODE.hpp: the mode flown, its
+    standard mode and the one the user asked for."""
+    c = ap.commander
+    return M.MAVLink_current_mode_message(
+        STANDARD_MODE.get(c.mode, M.MAV_STANDARD_MODE_NON_STANDARD), c.mode.custom_mode,
+        c.intended_mode.custom_mode)
+
+
+#: the modes AVAILABLE_MODES lists, in PX4's nav_state order (index 1 .. N)
+LISTED_MODES = sorted(NAV_STATE, key=NAV_STATE.get)
+
+
+def _mode_masks(ap) -> tuple[int, ...]:
+    return tuple(m in ap.commander.selectable_modes() for m in LISTED_MODES)
+
+
+def available_modes(ap, index: int) -> list:
+    """AVAILABLE_MODES for mode `index` (1 .. N), or every mode for 0 (PX4's
+    request_message with param2); [] for an index past the last."""
+    selectable = ap.commander.selectable_modes()
+    n = len(LISTED_MODES)
+    picks = range(1, n + 1) if index == 0 else [index] if 1 <= index <= n else []
+    out = []
+    for i in picks:
+        mode = LISTED_MODES[i - 1]
+        std = STANDARD_MODE.get(mode, M.MAV_STANDARD_MODE_NON_STANDARD)
+        props = 0 if mode in (Px4Mode.ALTCTL, Px4Mode.POSCTL) else M.MAV_MODE_PROPERTY_ADVANCED
+        if mode not in selectable:
+            props |= M.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+        name = MODE_NAMES[mode].encode() if std == M.MAV_STANDARD_MODE_NON_STANDARD else b""
+        out.append(M.MAVLink_available_modes_message(n, i, std, mode.custom_mode, props, name))
+    return out
+
+
+def available_modes_monitor(ap):
+    """The AVAILABLE_MODES stream: AVAILABLE_MODES_MONITOR once the selectable modes have
+    changed (its seq counts the changes), nothing before, as PX4's AVAILABLE_MODES.hpp."""
+    masks = _mode_masks(ap)
+    last = getattr(ap, "_modes_seen", None)
+    if last is not None and masks != last:
+        ap._modes_seq = (getattr(ap, "_modes_seq", 0) + 1) & 0xFF
+    ap._modes_seen = masks
+    seq = getattr(ap, "_modes_seq", None)
+    return None if seq is None else M.MAVLink_available_modes_monitor_message(seq)
+
+
+def protocol_version(ap):
+    """PROTOCOL_VERSION as PX4's Mavlink::send_protocol_version: MAVLink 2 (200), 100..200."""
+    return M.MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8)
+
+
 # name -> (message id, builder, NORMAL Hz, ONBOARD Hz)
 def mission_current(ap):
     """MISSION_CURRENT as PX4's navigator reports it (1 Hz, and at once on a change)."""
@@ -369,11 +422,14 @@ STREAMS = {
     "VIBRATION": (M.MAVLINK_MSG_ID_VIBRATION, vibration, 0.1, 0.5),
     "POSITION_TARGET_GLOBAL_INT": (M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT,
                                    position_target_global_int, 1.0, 10.0),
+    "CURRENT_MODE": (M.MAVLINK_MSG_ID_CURRENT_MODE, current_mode, 0.5, 0.5),
+    "AVAILABLE_MODES": (M.MAVLINK_MSG_ID_AVAILABLE_MODES, available_modes_monitor, 0.3, 0.3),
 }
 #: messages that can be requested once (REQUEST_MESSAGE) but are not streamed by default
 ON_REQUEST = {
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_FLIGHT_INFORMATION: flight_information,
+    M.MAVLINK_MSG_ID_PROTOCOL_VERSION: protocol_version,
 }
 BUILDERS = {msg_id: builder for msg_id, builder, _, _ in STREAMS.values()} | ON_REQUEST
 

@@ -12,7 +12,7 @@ import math
 from collections import Counter
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.px4.flight_controller import FlightController
 from froshe_flight.px4.commander import (ACCEPTED, DENIED, FAILED, INFO, TEMPORARILY_REJECTED,
@@ -458,7 +458,14 @@ class Autopilot:
         link.send(M.MAVLink_message_interval_message(mid, interval))
         return ACCEPTED
 
-    def _cmd_request_message(self, link, msg_id, *_):
+    def _cmd_request_message(self, link, msg_id, index=0.0, *_):
+        if int(msg_id) == M.MAVLINK_MSG_ID_AVAILABLE_MODES:     # param2: mode index, 0 = all
+            i = round(index) if math.isfinite(index) else 0     # PX4: roundf(NaN) -> 0
+            if i > len(streams.LISTED_MODES):
+                return FAILED                                   # PX4: past the last mode
+            for msg in streams.available_modes(self, i):
+                link.send(msg)
+            return ACCEPTED
         builder = streams.BUILDERS.get(int(msg_id))
         if builder is None:
             return UNSUPPORTED
@@ -466,6 +473,10 @@ class Autopilot:
         if msg is None:
             return FAILED
         link.send(msg)
+        return ACCEPTED
+
+    def _cmd_protocol_version(self, link, *_):
+        link.send(streams.protocol_version(self))
         return ACCEPTED
 
     def _cmd_autopilot_capabilities(self, link, *_):
@@ -644,5 +655,6 @@ _COMMANDS = {
     M.MAV_CMD_GET_MESSAGE_INTERVAL: Autopilot._cmd_get_message_interval,
     M.MAV_CMD_REQUEST_MESSAGE: Autopilot._cmd_request_message,
     M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Autopilot._cmd_autopilot_capabilities,
+    M.MAV_CMD_REQUEST_PROTOCOL_VERSION: Autopilot._cmd_protocol_version,
     M.MAV_CMD_GET_HOME_POSITION: Autopilot._cmd_home,
 }

@@ -1,4 +1,6 @@
-"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters)."""
+"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters, which
+the airframe sets to the pack it carries; with PX4's defaults, capacity and resistance
+unknown, the pack neither drains nor sags, and 0 cells reads 0 V)."""
 from __future__ import annotations
 
 from froshe_flight.px4.params import Params
@@ -29,7 +31,7 @@ class Battery:
     def cell_voltage_v(self) -> float:
         p = self.params
         ocv = p["BAT1_V_EMPTY"] + (p["BAT1_V_CHARGED"] - p["BAT1_V_EMPTY"]) * self.remaining
-        return ocv - self.current_a * max(0.0, p["BAT1_R_INTERNAL"]) / p["BAT1_N_CELLS"]
+        return ocv - self.current_a * max(0.0, p["BAT1_R_INTERNAL"])   # PX4: ohm per cell
 
     @property
     def voltage_v(self) -> float:

@@ -10,7 +10,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.px4.battery import Battery
 from froshe_flight.px4.topics import Setpoint
@@ -70,6 +70,7 @@ class Commander:
         self.mode = Px4Mode.AUTO_LOITER
         self.home: Home | None = None
         self.failsafe = False
+        self._intended: Px4Mode | None = None
         self.landed = True
         self.landed_state = LandedState.ON_GROUND
         self.statustexts: deque[tuple[int, str]] = deque(maxlen=64)
@@ -120,9 +121,11 @@ class Commander:
         st = self.fc.ekf.status
         if not st.attitude_ok:
             return "Arming denied: attitude estimate not ready"
-        if not self.params["COM_ARM_WO_GPS"]:
-            if not st.gps_checks_ok or not st.gps_fusing:
-                return "Arming denied: GPS fix too low"
+        gnss_ok = st.gps_checks_ok and st.gps_fusing
+        if not gnss_ok and self.params["COM_ARM_WO_GPS"] == 0:
+            return "Arming denied: GPS fix too low"
+        if self.mode in _NEEDS_POSITION:
+            # PX4's mode requirements: these modes fly on a position estimate and home
             if not st.converged:
                 return "Arming denied: position estimate not converged"
             if self.home is None:
@@ -163,6 +166,9 @@ class Commander:
         if reason:
             self.say(CRITICAL, reason)
             return TEMPORARILY_REJECTED
+        st = self.fc.ekf.status
+        if not (st.gps_checks_ok and st.gps_fusing) and self.params["COM_ARM_WO_GPS"] == 1:
+            self.say(WARNING, "Arming without GNSS")             # COM_ARM_WO_GPS 1: warn
         if self.fc.ekf.origin is not None:
             self._set_home_here()
         self.fc.arm()
@@ -360,7 +366,9 @@ class Commander:
         nav.landed = self.landed
         sp = nav.update(self._pos(), self._yaw())
         if self.mode == Px4Mode.AUTO_TAKEOFF and nav.takeoff_done:
-            self._enter(Px4Mode.AUTO_LOITER)
+            # within NAV_MC_ALT_RAD: Hold keeps the take-off setpoint (PX4's loiter after
+            # takeoff.cpp), so the vehicle ends its climb where it was sent
+            self._enter(Px4Mode.AUTO_LOITER, nav.target)
             sp = self.navigator.update(self._pos())
         elif nav.request is not None:                   # the mission hands over: RTL, loiter
             self._enter(nav.request)
@@ -527,6 +535,30 @@ class Commander:
         elif action >= 2:
             self._failsafe_action({2: 5, 3: 3, 5: 4}[action], _OBL_ACTION)
 
+    @property
+    def intended_mode(self) -> Px4Mode:
+        """The mode the user asked for (PX4's nav_state_user_intention): a failsafe flies
+        another one without changing it."""
+        return self._intended if self.failsafe and self._intended is not None else self.mode
+
+    def selectable_modes(self) -> set[Px4Mode]:
+        """Modes whose requirements are met now (PX4's can_set_nav_states_mask)."""
+        st, out = self.fc.ekf.status, set()
+        for mode in FLOWN_MODES:
+            if mode in MANUAL_INPUT_MODES and not self.manual_available():
+                continue
+            if mode in _NEEDS_POSITION and not st.converged:
+                continue
+            if mode in (Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND, Px4Mode.AUTO_TAKEOFF) and \
+                    self.home is None:
+                continue
+            if mode == Px4Mode.AUTO_MISSION and not self.navigator.mission.valid:
+                continue
+            if mode == Px4Mode.OFFBOARD and not self.offboard_signal_ok():
+                continue
+            out.add(mode)
+        return out
+
     def _failsafe_action(self, action: int, table) -> None:
         if action == 6:
             self.terminate()
@@ -535,5 +567,7 @@ class Commander:
             self.disarm(force=True, reason="Failsafe: disarmed")
             return
         mode = table.get(action, Px4Mode.AUTO_LOITER)
+        if not self.failsafe:
+            self._intended = self.mode
         self.failsafe = True
         self._enter(mode)

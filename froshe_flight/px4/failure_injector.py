@@ -8,7 +8,7 @@ plus, for motors, the failure report PX4's ESC telemetry would give the control 
 """
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 M = mavlink
 OK, OFF, STUCK, WRONG = (M.FAILURE_TYPE_OK, M.FAILURE_TYPE_OFF, M.FAILURE_TYPE_STUCK,

@@ -5,7 +5,7 @@ import math
 from dataclasses import dataclass, field
 
 import shapely
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.frames import GeoOrigin
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import enum
 
-from pymavlink.dialects.v20 import common as mavlink
+from froshe_flight.mavlink.dialect import mavlink
 
 
 class Px4Mode(enum.Enum):
@@ -51,6 +51,26 @@ class Px4Mode(enum.Enum):
                 return mode               # (ORBIT is entered with DO_ORBIT, not a mode change)
         return None
 
+
+#: PX4's vehicle_status nav_state of each mode (what CURRENT_MODE / AVAILABLE_MODES index)
+NAV_STATE = {Px4Mode.MANUAL: 0, Px4Mode.ALTCTL: 1, Px4Mode.POSCTL: 2, Px4Mode.AUTO_MISSION: 3,
+             Px4Mode.AUTO_LOITER: 4, Px4Mode.AUTO_RTL: 5, Px4Mode.ACRO: 10, Px4Mode.OFFBOARD: 14,
+             Px4Mode.STABILIZED: 15, Px4Mode.AUTO_TAKEOFF: 17, Px4Mode.AUTO_LAND: 18,
+             Px4Mode.ORBIT: 21}
+#: lib/modes/ui.hpp nav_state_names, for the modes above
+MODE_NAMES = {Px4Mode.MANUAL: "Manual", Px4Mode.ALTCTL: "Altitude", Px4Mode.POSCTL: "Position",
+              Px4Mode.AUTO_MISSION: "Mission", Px4Mode.AUTO_LOITER: "Hold",
+              Px4Mode.AUTO_RTL: "Return", Px4Mode.ACRO: "Acro", Px4Mode.OFFBOARD: "Offboard",
+              Px4Mode.STABILIZED: "Stabilized", Px4Mode.AUTO_TAKEOFF: "Takeoff",
+              Px4Mode.AUTO_LAND: "Land", Px4Mode.ORBIT: "Orbit"}
+#: lib/modes/standard_modes.hpp for a multicopter (others are MAV_STANDARD_MODE_NON_STANDARD)
+STANDARD_MODE = {Px4Mode.AUTO_RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
+                 Px4Mode.AUTO_MISSION: mavlink.MAV_STANDARD_MODE_MISSION,
+                 Px4Mode.AUTO_LAND: mavlink.MAV_STANDARD_MODE_LAND,
+                 Px4Mode.AUTO_TAKEOFF: mavlink.MAV_STANDARD_MODE_TAKEOFF,
+                 Px4Mode.ALTCTL: mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD,
+                 Px4Mode.POSCTL: mavlink.MAV_STANDARD_MODE_POSITION_HOLD,
+                 Px4Mode.ORBIT: mavlink.MAV_STANDARD_MODE_ORBIT}
 
 #: Modes flown from sticks (MANUAL_CONTROL); they need manual control input to arm and fly.
 MANUAL_INPUT_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED}

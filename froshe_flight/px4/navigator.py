@@ -91,7 +91,7 @@ class Navigator:
 
     def _reached(self, pos, horizontal: bool = True, acceptance_m: float | None = None) -> bool:
         p = self.params
-        ok_z = abs(pos[2] - self.target[2]) < min(p["NAV_MC_ALT_RAD"], 0.2)
+        ok_z = abs(pos[2] - self.target[2]) < p["NAV_MC_ALT_RAD"]
         radius = p["NAV_ACC_RAD"] if acceptance_m is None else acceptance_m
         ok_xy = math.hypot(pos[0] - self.target[0], pos[1] - self.target[1]) < radius
         return ok_z and (ok_xy or not horizontal) and self.carrot == self.target

@@ -12,6 +12,7 @@ from froshe_flight.errors import ParamError
 
 _FIELDS = ("type", "default", "unit", "min", "max", "description")
 _TYPES = {"float": float, "int32": int}
+FLOAT32_MAX = 3.4028234663852886e38     # PX4 floats are float32; an unbounded range (inf) ends here
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,8 @@ class ParamDef:
             raise ParamError(f"{where}{self.name}: value {value!r} is not finite")
         if self.type == "int32" and float(value) != int(value):
             raise ParamError(f"{where}{self.name}: int32 parameter given {value!r}")
+        if self.type == "float" and abs(value) > FLOAT32_MAX:
+            raise ParamError(f"{where}{self.name}: {value!r} does not fit a float32")
         if not self.min <= value <= self.max:
             raise ParamError(
                 f"{where}{self.name}: {value!r} outside [{self.min}, {self.max}] {self.unit}")

@@ -179,6 +179,20 @@ def available() -> list[str]:
     return sorted(p.parent.name for p in base.glob("*/airframe.toml"))
 
 
+def _vehicle_defaults(name, meta_path: Path) -> dict:
+    """The [param_defaults] of vehicle_models/aircraft/<name>.toml (e.g. mc_defaults)."""
+    path = vehicle_models.root_dir() / "aircraft" / f"{name}.toml" if isinstance(name, str) else None
+    if path is None or not path.is_file():
+        raise ModelError(f"{meta_path}: defaults = {name!r}: no such defaults file")
+    try:
+        table = tomllib.loads(path.read_text()).get("param_defaults", {})
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"{path}: {exc}") from exc
+    if not isinstance(table, dict):
+        raise ModelError(f"{path}: param_defaults must be a table")
+    return table
+
+
 def load_airframe(name: str) -> Airframe:
     """Load an airframe by name from vehicle_models/aircraft/<name>/."""
     folder = vehicle_models.root_dir() / "aircraft" / name
@@ -195,6 +209,8 @@ def load_airframe(name: str) -> Airframe:
     defaults = meta.get("param_defaults", {})
     if not isinstance(defaults, dict):
         raise ModelError(f"{meta_path}: param_defaults must be a table")
+    if "defaults" in meta:            # the vehicle class's defaults first (rc.mc_defaults)
+        defaults = {**_vehicle_defaults(meta["defaults"], meta_path), **defaults}
     physics = parse_model(folder / f"{meta['model']}.xml")
     prop_r = meta.get("propeller_radius_m", 0.0)
     if isinstance(prop_r, bool) or not isinstance(prop_r, (int, float)) or not 0 <= prop_r < 2:
