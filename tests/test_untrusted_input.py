@@ -149,7 +149,7 @@ def test_any_parameter_inside_its_range_streams_and_survives_a_restart(tmp_path_
                                             if not n.startswith(("MAV_SYS_ID", "MAV_COMP_ID")))))
     d = ap.params.definition(name)
     value = data.draw(st.integers(int(d.min), int(d.max)) if d.type == "int32"
-                      else st.floats(d.min, d.max, width=32, allow_infinity=False))
+                      else st.floats(max(d.min, -1e38), min(d.max, 1e38)))     # float32 span
     c = LockstepClient.attach(fleet.sim, ap)
     c.send(M.MAVLink_param_set_message(1, 1, name.encode(), *encode(value, d.type)))
     got = c.run(1.2)

@@ -63,7 +63,7 @@ class Commander:
         self.navigator = Navigator(self.params, dt)
         self.navigator.geo, self.navigator.say = self, self.say
         self.manual = ManualControl(self.params)
-        self.manual_target = None                        # ALTCTL / STABILIZED attitude
+        self.manual_target = None                 # ALTCTL / STABILIZED / MANUAL / ACRO target
         self._manual_lost = False
         self.battery = Battery(self.params)
         self.geofence = Geofence()
@@ -360,9 +360,12 @@ class Commander:
         self.manual_target = None
         if self.mode == Px4Mode.POSCTL and self.params["COM_RC_IN_MODE"] != 4:
             return self.manual.position_setpoint(self._pos(), self._yaw(), self.dt)
-        if self.mode in (Px4Mode.ALTCTL, Px4Mode.STABILIZED):
+        if self.mode in (Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL):
             self.manual_target = self.manual.attitude_target(self.mode, self.fc.ekf.v, self.dt)
             return Setpoint(position=tuple(self._pos()))           # unused: attitude flies
+        if self.mode == Px4Mode.ACRO:
+            self.manual_target = self.manual.rate_target()
+            return Setpoint(position=tuple(self._pos()))           # unused: body rates fly
         nav.landed = self.landed
         sp = nav.update(self._pos(), self._yaw())
         if self.mode == Px4Mode.AUTO_TAKEOFF and nav.takeoff_done:

@@ -8,7 +8,10 @@ MPC_HOLD_DZ deadzone the vehicle holds position and altitude. ALTCTL: the horizo
 tilt the vehicle up to MPC_MAN_TILT_MAX and the height is held as in POSCTL (its vertical
 velocity loop reduced to the P term on MPC_Z_VEL_P_ACC). STABILIZED: tilt as ALTCTL, throttle
 straight to thrust through PX4's rescaling (MPC_MANTHR_MIN .. hover .. MPC_THR_MAX, hover
-at mid stick).
+at mid stick). MANUAL: a multicopter's Manual is Stabilized (PX4 enables attitude control
+in it for rotary wings). ACRO (MulticopterRateControl): roll, pitch and yaw sticks through
+PX4's superexpo (MC_ACRO_EXPO / SUPEXPO, MC_ACRO_EXPO_Y / SUPEXPOY) to body rates up to
+MC_ACRO_R_MAX / P_MAX / Y_MAX, the throttle straight to collective thrust.
 """
 from __future__ import annotations
 
@@ -24,6 +27,14 @@ def _deadzone(x: float, dz: float) -> float:
     if abs(x) <= dz:
         return 0.0
     return math.copysign((abs(x) - dz) / (1.0 - dz), x) if dz < 1.0 else 0.0
+
+
+def superexpo(x: float, e: float, g: float) -> float:
+    """PX4's math::superexpo: expo (1 - e) x + e x^3, sharpened by g near full stick."""
+    x = min(1.0, max(-1.0, x))
+    e = min(1.0, max(0.0, e))
+    g = min(0.99, max(0.0, g))
+    return ((1.0 - e) * x + e * x * x * x) * (1.0 - g) / (1.0 - abs(x) * g)
 
 
 class ManualControl:
@@ -94,7 +105,7 @@ class ManualControl:
                         yaw_rate=rate)
 
     def attitude_target(self, mode: Px4Mode, vel, dt: float) -> AttitudeTarget:
-        """ALTCTL and STABILIZED: the tilt the sticks ask for, and a thrust."""
+        """ALTCTL, STABILIZED and MANUAL: the tilt the sticks ask for, and a thrust."""
         p = self.params
         tilt = math.radians(p["MPC_MAN_TILT_MAX"])
         pitch = -self.sticks[0] * tilt                # stick forward: nose down
@@ -102,7 +113,7 @@ class ManualControl:
         self._yaw_rate(dt)
         q = quat_from_euler(roll, pitch, self._yaw)
         hover = p["MPC_THR_HOVER"]
-        if mode == Px4Mode.STABILIZED:
+        if mode in (Px4Mode.STABILIZED, Px4Mode.MANUAL):
             t = self.sticks[2]
             thrust = (p["MPC_MANTHR_MIN"] + (hover - p["MPC_MANTHR_MIN"]) * 2.0 * t if t < 0.5
                       else hover + (p["MPC_THR_MAX"] - hover) * (2.0 * t - 1.0))
@@ -110,3 +121,14 @@ class ManualControl:
             acc = p["MPC_Z_VEL_P_ACC"] * (self._down_rate() - vel[2])
             thrust = hover * (1.0 - acc / G_M_S2) / max(0.3, math.cos(roll) * math.cos(pitch))
         return AttitudeTarget(q, (0.0, 0.0, 0.0), min(p["MPC_THR_MAX"], max(0.0, thrust)))
+
+    def rate_target(self) -> AttitudeTarget:
+        """ACRO: body rates (FRD) from the sticks, thrust = throttle (0 .. 1)."""
+        p = self.params
+        x, y, z, r = self.sticks
+        e, g = p["MC_ACRO_EXPO"], p["MC_ACRO_SUPEXPO"]
+        rates = (math.radians(p["MC_ACRO_R_MAX"]) * superexpo(y, e, g),
+                 math.radians(p["MC_ACRO_P_MAX"]) * superexpo(-x, e, g),   # forward: nose down
+                 math.radians(p["MC_ACRO_Y_MAX"]) * superexpo(r, p["MC_ACRO_EXPO_Y"],
+                                                              p["MC_ACRO_SUPEXPOY"]))
+        return AttitudeTarget(None, rates, min(1.0, max(0.0, z)))

@@ -73,9 +73,11 @@ STANDARD_MODE = {Px4Mode.AUTO_RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
                  Px4Mode.ORBIT: mavlink.MAV_STANDARD_MODE_ORBIT}
 
 #: Modes flown from sticks (MANUAL_CONTROL); they need manual control input to arm and fly.
-MANUAL_INPUT_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED}
+MANUAL_INPUT_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL,
+                      Px4Mode.ACRO}
 #: Modes this autopilot flies (others are refused with MAV_RESULT_UNSUPPORTED).
-FLOWN_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.AUTO_TAKEOFF,
+FLOWN_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL,
+               Px4Mode.ACRO, Px4Mode.AUTO_TAKEOFF,
                Px4Mode.AUTO_LOITER, Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND, Px4Mode.AUTO_MISSION,
                Px4Mode.OFFBOARD, Px4Mode.ORBIT}
 
@@ -96,7 +98,7 @@ def base_mode(mode: Px4Mode, armed: bool) -> int:
     if mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED, Px4Mode.ALTCTL,
                 Px4Mode.POSCTL, Px4Mode.ORBIT):
         flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    if mode != Px4Mode.MANUAL and mode != Px4Mode.ACRO:
+    if mode != Px4Mode.ACRO:              # a multicopter's Manual is stabilized (PX4)
         flags |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if mode.is_auto or mode == Px4Mode.OFFBOARD:
         flags |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
