@@ -17,7 +17,10 @@ PX4_RATES = {"HIGHRES_IMU": (0, 50), "ODOMETRY": (0, 30), "TIMESYNC": (0, 10),
              "SYSTEM_TIME": (0, 1), "ATTITUDE_TARGET": (2, 10), "SERVO_OUTPUT_RAW": (1, 10),
              "NAV_CONTROLLER_OUTPUT": (1, 10), "SCALED_PRESSURE": (1, 1), "VIBRATION": (0.1, 0.5),
              "POSITION_TARGET_GLOBAL_INT": (1, 10), "POSITION_TARGET_LOCAL_NED": (1.5, 10),
-             "ESTIMATOR_STATUS": (0.5, 1), "EXTENDED_SYS_STATE": (1, 5), "HEARTBEAT": (1, 1)}
+             "ESTIMATOR_STATUS": (0.5, 1), "EXTENDED_SYS_STATE": (1, 5), "HEARTBEAT": (1, 1),
+             # development dialect (px4_sitl_default): the monitor flows once the selectable
+             # modes have changed (here: position modes once the estimate converged)
+             "CURRENT_MODE": (0.5, 0.5), "AVAILABLE_MODES_MONITOR": (0.3, 0.3)}
 
 
 @pytest.fixture(scope="module")
