@@ -245,3 +245,27 @@ def test_mixed_fleet_reports_each_airframe_type(tmp_path):
     hover = [ap.params["MPC_THR_HOVER"] for ap in fleet.autopilots]
     assert hover == [0.59, 0.5, 0.5]
     assert [c.wait_for("HEARTBEAT", 2.0).get_srcSystem() for c in clients] == [1, 2, 3]
+
+
+def test_takeoff_ends_within_nav_mc_alt_rad_and_hold_keeps_its_setpoint(tmp_path):
+    """PX4: the take-off item is reached within NAV_MC_ALT_RAD of its altitude (a wider
+    radius hands over to Hold sooner); Hold keeps the take-off setpoint, so the vehicle
+    ends where it was sent either way."""
+    switched = {}
+    for alt_rad in (0.2, 1.0):
+        fleet, (c,) = _fleet(tmp_path / str(alt_rad))
+        ap = fleet.autopilots[0]
+        ap.params.set("NAV_MC_ALT_RAD", alt_rad)
+        _ready(c, ap)
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_NAV_TAKEOFF, *[NAN] * 7).result == M.MAV_RESULT_ACCEPTED
+        t0 = fleet.clock.time_s
+        while ap.commander.mode != Px4Mode.AUTO_LOITER and fleet.clock.time_s < t0 + 20:
+            fleet.sim.step()
+        h = ap.commander.height_above_home()
+        switched[alt_rad] = fleet.clock.time_s - t0
+        assert ap.commander.mode == Px4Mode.AUTO_LOITER and abs(2.5 - h) < alt_rad
+        c.run(6.0)
+        assert ap.commander.height_above_home() == pytest.approx(2.5, abs=0.1)
+        fleet.close()
+    assert switched[1.0] < switched[0.2]

@@ -41,6 +41,27 @@ def test_px4_defaults_and_metadata():
     assert all(len(name) <= 16 for name in p)
 
 
+def test_definitions_are_px4_and_multicopter_airframes_set_rc_mc_defaults():
+    """PX4's definition defaults in params.toml (navigator, RTL, land detector, commander,
+    battery), open ranges where PX4 has no bound; the x500 and f550 set what PX4's
+    rc.mc_defaults and their packs set, over them."""
+    from froshe_flight.sim.airframe import load_airframe
+    p = Params()
+    assert (p["NAV_ACC_RAD"], p["RTL_RETURN_ALT"], p["RTL_DESCEND_ALT"]) == (10.0, 60.0, 30.0)
+    assert (p["LNDMC_Z_VEL_MAX"], p["COM_ARM_WO_GPS"], p["BAT1_N_CELLS"]) == (0.25, 1, 0)
+    assert (p["BAT1_CAPACITY"], p["BAT1_R_INTERNAL"], p["BAT1_V_CHARGED"]) == (-1.0, -1.0, 4.05)
+    assert p.definition("RTL_RETURN_ALT").max == math.inf
+    assert p.definition("MPC_THR_MIN").max == 0.5
+    assert (p.definition("MPC_MAN_TILT_MAX").min, p.definition("MPC_MAN_TILT_MAX").max) == (1, 70)
+    p.set("RTL_RETURN_ALT", 500.0)                  # no PX4 maximum
+    with pytest.raises(ParamError, match="float32"):
+        p.set("RTL_RETURN_ALT", 1e39)
+    for name in ("x500", "f550"):
+        af = Params(overrides=load_airframe(name).px4_params())
+        assert (af["NAV_ACC_RAD"], af["RTL_RETURN_ALT"], af["RTL_DESCEND_ALT"]) == (2.0, 30.0, 10.0)
+        assert (af["BAT1_N_CELLS"], af["BAT1_CAPACITY"], af["BAT1_R_INTERNAL"]) == (4, 5000.0, 0.005)
+
+
 def test_unknown_parameter_and_out_of_range_value_are_clear_errors():
     p = Params()
     with pytest.raises(ParamError, match="unknown parameter 'MPC_BOGUS'"):

@@ -104,7 +104,9 @@ class Navigator:
             return self._orbit(pos)
         if mode == Px4Mode.AUTO_TAKEOFF:
             vel = self._advance(self._speed_xy(), p["MPC_TKO_SPEED"], p["MPC_Z_V_AUTO_DN"])
-            self.takeoff_done = self._reached(pos, horizontal=False)
+            # PX4 (mission_block.cpp): the take-off is reached once the vehicle is within
+            # NAV_MC_ALT_RAD of its altitude, wherever the smoothed setpoint is
+            self.takeoff_done = abs(pos[2] - self.target[2]) < p["NAV_MC_ALT_RAD"]
         elif mode == Px4Mode.AUTO_LAND:
             return self._land_setpoint()
         elif mode == Px4Mode.AUTO_RTL:
