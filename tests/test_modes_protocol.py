@@ -1,6 +1,6 @@
 """What PX4 SITL's development dialect adds, asked for by pymavlink on real UDP: CURRENT_MODE
 (mode flown, standard mode, mode asked for), AVAILABLE_MODES by index (PX4's
-REQUEST_MESSAGE param2: 0 all, 1..N one, past N FAILED) and PROTOCOL_VERSION."""
+REQUEST_MESSAGE param2: 0 all, 1..N one, past N DENIED as for any request PX4 cannot answer) and PROTOCOL_VERSION."""
 from __future__ import annotations
 
 from froshe_flight.mavlink.dialect import mavlink as M
@@ -40,7 +40,9 @@ def test_modes_and_protocol_version_as_px4_answers_them(tmp_path):
         assert one[0].custom_mode == every[2].custom_mode
         result, none = _replies(pilot, "AVAILABLE_MODES", M.MAV_CMD_REQUEST_MESSAGE,
                                 M.MAVLINK_MSG_ID_AVAILABLE_MODES, n + 1)
-        assert result == M.MAV_RESULT_FAILED and none == []
+        assert result == M.MAV_RESULT_DENIED and none == []
+        result, _ = _replies(pilot, "HEARTBEAT", M.MAV_CMD_REQUEST_MESSAGE, 31999)
+        assert result == M.MAV_RESULT_DENIED                         # no such message
         for cmd, params in ((M.MAV_CMD_REQUEST_PROTOCOL_VERSION, (1,)),
                             (M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_PROTOCOL_VERSION,))):
             result, pv = _replies(pilot, "PROTOCOL_VERSION", cmd, *params)

@@ -462,16 +462,17 @@ class Autopilot:
         if int(msg_id) == M.MAVLINK_MSG_ID_AVAILABLE_MODES:     # param2: mode index, 0 = all
             i = round(index) if math.isfinite(index) else 0     # PX4: roundf(NaN) -> 0
             if i > len(streams.LISTED_MODES):
-                return FAILED                                   # PX4: past the last mode
+                return DENIED                                   # PX4: past the last mode
             for msg in streams.available_modes(self, i):
                 link.send(msg)
             return ACCEPTED
+        # PX4's handle_request_message_command: DENIED whenever nothing was sent
         builder = streams.BUILDERS.get(int(msg_id))
         if builder is None:
-            return UNSUPPORTED
+            return DENIED
         msg = builder(self)
         if msg is None:
-            return FAILED
+            return DENIED
         link.send(msg)
         return ACCEPTED
 
