@@ -42,14 +42,17 @@ def pin_one_core() -> None:
 
 
 def _library_calls():
-    from pymavlink.dialects.v20 import common as mavlink
+    from pymavlink.dialects.v20 import common
 
     import froshe_flight.px4.estimator as estimation
+    from froshe_flight.mavlink.dialect import mavlink as development
     from froshe_flight.sim.dynamics import JSBSimDynamics
-    # (library, owner of the entry point, its name): every call the product makes into them
+    # (library, owner of the entry point, its name): every call the product makes into them;
+    # pymavlink in both dialects (the autopilot's development, a mission computer's common)
     return (("jsbsim", JSBSimDynamics, "step"),
             ("filterpy", estimation, "kf_predict"), ("filterpy", estimation, "kf_update"),
-            ("pymavlink", mavlink.MAVLink, "send"), ("pymavlink", mavlink.MAVLink, "parse_buffer"))
+            *(("pymavlink", d.MAVLink, name) for d in (development, common)
+              for name in ("send", "parse_buffer")))
 
 
 @contextmanager
