@@ -1,6 +1,8 @@
-"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters), down to
-PX4 SITL's SIM_BAT_MIN_PCT (50 % by default, as PX4 SITL: a long simulated flight is not cut
-short by its battery unless the parameter is lowered, e.g. to test low-battery behaviour)."""
+"""A simple LiPo pack that drains with the power the rotors draw (BAT1_* parameters, which
+the airframe sets to the pack it carries; with PX4's defaults, capacity and resistance
+unknown, the pack neither drains nor sags, and 0 cells reads 0 V), down to PX4 SITL's
+SIM_BAT_MIN_PCT (50 % by default, as PX4 SITL: a long simulated flight is not cut short by
+its battery unless the parameter is lowered, e.g. to test low-battery behaviour)."""
 from __future__ import annotations
 
 from froshe_flight.px4.params import Params
@@ -32,7 +34,7 @@ class Battery:
     def cell_voltage_v(self) -> float:
         p = self.params
         ocv = p["BAT1_V_EMPTY"] + (p["BAT1_V_CHARGED"] - p["BAT1_V_EMPTY"]) * self.remaining
-        return ocv - self.current_a * max(0.0, p["BAT1_R_INTERNAL"]) / p["BAT1_N_CELLS"]
+        return ocv - self.current_a * max(0.0, p["BAT1_R_INTERNAL"])   # PX4: ohm per cell
 
     @property
     def voltage_v(self) -> float:
