@@ -58,6 +58,7 @@ class Coordinator:
         self.done_at: float | None = None
         self.started_at: float | None = None
         self._next = 0.0
+        self._next_tick = math.inf
         self.delta_bytes = 0
         self.mode_time = [dict() for _ in missions]
         self.mode_switches: list[list[tuple[float, str]]] = [[] for _ in missions]   # (t, new mode)
@@ -98,8 +99,10 @@ class Coordinator:
 
     def step(self, now: float) -> None:
         if now + 1e-9 < self._next:
+            self._tick(now)
             return
         self._next = now + self.period
+        self._next_tick = now + 1.0 / self.strategy.tick_hz if self.strategy.tick_hz else math.inf
         for i, m in enumerate(self.missions):
             delta = m.grid.take_delta()
             self.delta_bytes += delta.nbytes
@@ -115,8 +118,7 @@ class Coordinator:
                          "its batch goes to the others")
         self._exploring = set(exploring)
         self._watch_links(now)
-        robots = [RobotState(i, self.missions[i].position_map) for i in exploring
-                  if self.alive(i, now) and self.missions[i].position_map is not None]
+        robots = self._robots(exploring, now)
         E = self.shared.explored_fraction()
         if exploring and self.started_at is None:
             self.started_at = now
@@ -130,8 +132,7 @@ class Coordinator:
         self.decision = d
         for i, mode in d.debug.get("modes", {}).items():
             self.mode_time[i][mode] = self.mode_time[i].get(mode, 0.0) + self.period
-            if not self.mode_switches[i] or self.mode_switches[i][-1][1] != mode:
-                self.mode_switches[i].append((round(now, 2), mode))
+        self._note_modes(d, now)
         self.role_switches.update(d.debug.get("role_switches", {}))
         if (d.done or E >= self.target) and self.done_at is None:
             self.done_at = now
@@ -141,7 +142,33 @@ class Coordinator:
             if self.done_at is not None:
                 m.finish_requested = True
             else:
-                m.assign(d.targets.get(i))
+                m.assign(d.targets.get(i), d.onward.get(i, ()))
+
+    def _tick(self, now: float) -> None:
+        """Between frontier updates, at the strategy's own rate: its `advance` with the
+        robots' poses now (FroShe's swarm estimator and predator at r_s); new targets go
+        to the robots it names, the others keep theirs."""
+        if now + 1e-9 < self._next_tick or self.decision is None or self.done_at is not None:
+            return
+        self._next_tick += 1.0 / self.strategy.tick_hz
+        exploring = [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
+        robots = self._robots(exploring, now)
+        d = self.strategy.advance(robots, now) if robots else None
+        if d is None:
+            return
+        self._note_modes(d, now)
+        for i in exploring:
+            if i in d.targets:
+                self.missions[i].assign(d.targets[i], d.onward.get(i, ()))
+
+    def _robots(self, exploring: list[int], now: float) -> list[RobotState]:
+        return [RobotState(i, self.missions[i].position_map) for i in exploring
+                if self.alive(i, now) and self.missions[i].position_map is not None]
+
+    def _note_modes(self, d, now: float) -> None:
+        for i, mode in d.debug.get("modes", {}).items():
+            if not self.mode_switches[i] or self.mode_switches[i][-1][1] != mode:
+                self.mode_switches[i].append((round(now, 2), mode))
 
     def _sample_figures(self, robots) -> None:
         cells = [f.cells for f in self.frontiers]

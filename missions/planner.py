@@ -79,6 +79,19 @@ class PathPlanner:
         rest = self._plan(grid, stop_xy, goal_xy)
         return path if rest is None else [tuple(map(float, start_xy))] + rest
 
+    def plan_route(self, grid: OccupancyGrid, start_xy, waypoints, stop_xy=None):
+        """One path through `waypoints` in turn: each leg planned as `plan` plans, joined at
+        the waypoint, so the follower flies through it at its corner speed instead of
+        stopping there. None when the first is unreachable; a later leg that cannot be
+        planned ends the path where it would have begun."""
+        path = self.plan(grid, start_xy, waypoints[0], stop_xy)
+        for goal in waypoints[1:] if path is not None else ():
+            leg = self._plan(grid, path[-1], goal)
+            if leg is None:
+                break
+            path = path + leg[1:]
+        return path
+
     def _plan(self, grid: OccupancyGrid, start_xy, goal_xy) -> list[tuple[float, float]] | None:
         blocked, known_free, k = coarse_masks(grid, self.plan_res, self.inflate)
         cg = _CoarseGrid(grid, k, known_free)

@@ -202,6 +202,7 @@ class Mission:
         self.origin_seen = self.armable = False
         self.custom_mode, self.armed = None, False
         self.target: tuple[float, float] | None = None
+        self.onward: tuple = ()               # waypoints after the target, flown through
         self.mode_label = "-"
         self.last_heard_s = -math.inf         # any message from the vehicle
         self.last_heartbeat_s = -math.inf     # its autopilot's HEARTBEAT: the link state
@@ -508,16 +509,26 @@ class Mission:
             if self.in_state_s() > 15:
                 self._abort("OFFBOARD refused")
 
-    def assign(self, target_map_xy) -> None:
-        """A new exploration target from the coordinator (map frame), or None to hold."""
+    def assign(self, target_map_xy, onward=()) -> None:
+        """A new exploration target from the coordinator (map frame), or None to hold.
+        `onward`: waypoints to fly on to after it, through the target without stopping. When
+        the new route is the old one less the waypoint just passed, the path flown already
+        runs on through it and is kept."""
         if target_map_xy is None:
-            self.target = None
+            self.target, self.onward = None, ()
             return
-        if self.target is None or math.dist(self.target, target_map_xy) > 0.5:
-            self.target = tuple(target_map_xy)
+        new = (tuple(target_map_xy), *(tuple(w) for w in onward))
+        old = () if self.target is None else (self.target, *self.onward)
+
+        def same(a, b):
+            return len(a) == len(b) and all(math.dist(p, q) <= 0.5 for p, q in zip(a, b))
+        if same(new, old):
+            return
+        self.target, self.onward = new[0], new[1:]
+        if not same(new, old[1:]):
             self._last_plan = -math.inf
 
-    def _follow(self, now, goal_map, replan_s: float) -> None:
+    def _follow(self, now, goal_map, replan_s: float, onward=()) -> None:
         if now - self._last_check >= 0.5:                  # obstacles seen since the last plan?
             self._last_check = now
             if self.planner.path_blocked(self.shared or self.grid, self.follower):
@@ -527,7 +538,7 @@ class Mission:
             self._last_plan = now
             start = self.position_map
             stop = stopping_point(start, self.vel_xy, self.cfg.a_max_m_s2)
-            path = self.planner.plan(self.shared or self.grid, start, goal_map, stop)
+            path = self.planner.plan_route(self.shared or self.grid, start, [goal_map, *onward], stop)
             self._planned = path is not None
             if path is None:
                 self.follower.set_path([start], keep_speed=False)
@@ -668,7 +679,7 @@ class Mission:
         if self.finish_requested:
             self._go_home("exploration complete")
             return
-        self._follow(now, self.target, self.cfg.replan_s)
+        self._follow(now, self.target, self.cfg.replan_s, self.onward)
 
     def home_local_xy(self):
         o = self.ekf_origin

@@ -214,3 +214,45 @@ def test_froshe_robot_standing_on_both_waypoints_goes_to_the_furthest_sheep():
     pl = froshe._fresh_plan(RobotState(0, (0.0, 0.0)), b,
                             PredatorPlan(HERDING, [(0.2, 0.0), (0.0, 0.3)]), V_hat, tuple, 0.0)
     assert pl.stage == 2 and pl.target == (9.0, 0.0)
+
+
+def _forest_snapshot(n=1, seed=2, area=1600):
+    """A forest map after one scan from each spawn point, its frontiers and the robots."""
+    from froshe_flight.sim.lidar import Lidar, LidarConfig
+    world = generate("forest", area, seed=seed)
+    g = OccupancyGrid(world.area, 0.2)
+    lidar = Lidar(world, LidarConfig(noise_m=0.0))
+    robots = [RobotState(i, p) for i, p in enumerate(world.spawn_points(n))]
+    for r in robots:
+        g.insert_scan(*r.xy, 0.0, lidar.angles_rad, lidar.scan(*r.xy, 2.0, 0.0, noise=False), 10.0)
+    return g, extract_frontiers(g, 3), robots
+
+
+def test_swarm_estimator_integrates_between_frontier_updates_and_resets_on_one():
+    """r_s = 10 Hz, r_f = 1 Hz: nine 0.1 s steps of V-hat between two frontier updates. With
+    only the predatory force (e = c_f = 0, rho_f = 1 m^2/s) a sheep at d < L from the one
+    robot moves straight away from it, d <- d + dt rho_f / d per step; sheep beyond L stay."""
+    g, fr, robots = _forest_snapshot()
+    froshe = make_strategy("froshe", 1, seed=0, e=0.0, c_f=0.0, rho_f=1.0)
+    assert froshe.tick_hz == 10.0
+    froshe.decide(g, fr, robots, 0.0)
+    V0 = froshe.estimator.V.copy()
+    R = np.asarray(robots[0].xy)
+    d0 = np.linalg.norm(V0 - R, axis=1)
+    for k in range(1, 10):
+        d = froshe.advance(robots, round(0.1 * k, 1))
+        assert d.debug["swarm_steps"] == k
+    expect = d0.copy()
+    for _ in range(9):
+        expect = np.where(expect < P["L"], expect + 0.1 / expect, expect)
+    d9 = np.linalg.norm(froshe.estimator.V_hat - R, axis=1)
+    near = d0 < P["L"] - 0.5
+    assert near.sum() >= 5 and (~near).sum() > 0
+    assert np.allclose(d9[near], expect[near], atol=1e-9)                   # e.g. 5 m -> 5.18 m
+    far = d0 >= P["L"]
+    assert np.allclose(froshe.estimator.V_hat[far], V0[far])
+    direction = (froshe.estimator.V_hat[near] - V0[near]) / (d9 - d0)[near, None]
+    assert np.allclose(direction, (V0[near] - R) / d0[near, None], atol=1e-9)   # radially out
+    froshe.decide(g, fr, robots, 1.0)                                       # F again: reset
+    assert froshe.steps_since_update == 0 and np.array_equal(froshe.estimator.V_hat, V0)
+    assert froshe.trace()["swarm_estimator"] == {"frontier_updates": 2, "steps": 9}

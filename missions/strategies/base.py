@@ -1,4 +1,8 @@
-"""The Strategy interface: map, frontiers, robot poses and time in; a target per robot out."""
+"""The Strategy interface: map, frontiers, robot poses and time in; a target per robot out.
+
+`decide` runs on every frontier update (the frontier processor's rate r_f). A strategy that
+plans between frontier updates too (FroShe's swarm and predator processors at r_s) names
+its rate in `tick_hz`, and the coordinator calls its `advance` that often in between."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -18,15 +22,18 @@ class RobotState:
 
 @dataclass
 class Decision:
-    """Targets (x, y) per robot id (None: no target), plus what the strategy saw/decided."""
+    """Targets (x, y) per robot id (None: no target), plus what the strategy saw/decided.
+    `onward`: waypoints a robot flies on to after its target without stopping there."""
     targets: dict[int, tuple[float, float] | None]
     debug: dict = field(default_factory=dict)
     done: bool = False
+    onward: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
 
 
 class Strategy:
     name = "strategy"
     inflate_m = INFLATE_M           # reachable = where the planner can fly
+    tick_hz: float | None = None    # how often `advance` runs between frontier updates
 
     def __init__(self, n_robots: int, seed: int = 0, explored_target: float = 0.99,
                  speed_m_s: float | None = None):
@@ -38,6 +45,11 @@ class Strategy:
     def decide(self, grid: OccupancyGrid, frontiers: list[Frontier], robots: list[RobotState],
                t_s: float) -> Decision:
         raise NotImplementedError
+
+    def advance(self, robots: list[RobotState], t_s: float) -> Decision | None:
+        """Between two frontier updates, every 1 / tick_hz s, with the robots' poses now:
+        new targets for the robots it names, or None to keep the last decision."""
+        return None
 
     def trace(self) -> dict:
         """What the strategy recorded of its own workings over the run, for the run record

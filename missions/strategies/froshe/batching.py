@@ -4,6 +4,11 @@ k is chosen by the silhouette criterion (the k-selection review the paper cites)
 max(n_b_min, robots) .. min(n_b_max, that + 3): at least as many batches as robots when there
 are enough sheep, so every robot can get a batch of its own, and few enough candidates that
 the choice stays cheap (k-means++ seeding, one run per k). Descriptor per batch: (weighted centroid v_b, total weight w_b).
+
+The clustering runs on each frontier update. Between updates (the swarm estimator's r_s
+steps) each batch keeps its sheep and its descriptor follows them (`follow_batches`): the
+same sheep moved a few centimetres per step, and re-clustering at r_s would cost k-means
+fits ten times a second and could relabel batches from one step to the next.
 """
 from __future__ import annotations
 
@@ -62,3 +67,13 @@ def _batch_swarm(V, W, n_robots, n_b_min, n_b_max, seed) -> list[Batch]:
         c = (V[idx] * w[:, None]).sum(axis=0) / w.sum()
         batches.append(Batch((float(c[0]), float(c[1])), float(w.sum()), idx))
     return batches
+
+
+def follow_batches(V: np.ndarray, W: np.ndarray, batches: list[Batch]) -> list[Batch]:
+    """The same batches (same members) with centre of mass and weight from V-hat now."""
+    out = []
+    for b in batches:
+        w = W[b.members]
+        c = (V[b.members] * w[:, None]).sum(axis=0) / w.sum()
+        out.append(Batch((float(c[0]), float(c[1])), float(w.sum()), b.members))
+    return out

@@ -9,7 +9,7 @@ from missions.mapping import OccupancyGrid
 from missions.strategies.base import Decision, RobotState, Strategy
 from missions.strategies.froshe.allocation import allocate
 from missions.strategies.froshe.allocator import allocate_sheep
-from missions.strategies.froshe.batching import batch_swarm
+from missions.strategies.froshe.batching import batch_swarm, follow_batches
 from missions.strategies.froshe.estimator import SwarmEstimator
 from missions.strategies.froshe.monitor import ExplorationRateMonitor
 from missions.strategies.froshe.params import load_params
@@ -37,44 +37,78 @@ def snap_to_reachable(grid: OccupancyGrid, reachable: np.ndarray, xy,
 
 
 class FroShe(Strategy):
+    """The frontier processor's output F arrives in `decide` at r_f; the swarm and predator
+    processors run at r_s: `decide` resets V-hat to V and plans, then `advance`, called by
+    the coordinator every 1 / r_s s in between, integrates V-hat one step with the robots'
+    poses then and plans again ("The swarm estimator operates at a higher frequency
+    r_s >> r_f, acting as a buffer between the frontier processor and the predator
+    processor", METHODOLOGY, Swarm Estimator)."""
     name = "froshe"
 
     def __init__(self, n_robots: int, seed: int = 0, params: dict | None = None, **kw):
         super().__init__(n_robots, seed, **kw)
         self.p = params or load_params()
+        self.tick_hz = float(self.p["r_s"])
         self.estimator = SwarmEstimator(self.p, self.rng)
         self.monitor = ExplorationRateMonitor(self.p)
-        self._last_frontiers_t: float | None = None
+        self._grid: OccupancyGrid | None = None       # M at the last frontier update
+        self._reach: dict[int, np.ndarray] = {}
+        self._snaps: dict = {}
+        self._batches: list = []
         self._last_step_t = 0.0
+        self.steps_since_update = 0                   # V-hat integration steps since F arrived
+        self._swarm_count = {"frontier_updates": 0, "steps": 0}
         self._prev_batch: dict[int, tuple[float, float]] = {}
         self._mode: dict[int, str] = {}
         self._committed: dict[int, PredatorPlan] = {}
         self.seed = seed
 
     def decide(self, grid, frontiers: list[Frontier], robots: list[RobotState], t_s: float) -> Decision:
+        """A frontier update: V from F, V-hat reset to V, batches chosen anew, then a plan."""
         p = self.p
+        V, W = allocate_sheep(grid, frontiers, p["f_res"])               # virtual sheep allocator
+        self.estimator.reset(V, W)
+        self._last_step_t, self.steps_since_update = t_s, 0
+        self._swarm_count["frontier_updates"] += 1
+        self._grid, self._snaps = grid, {}
+        self._reach = self.reachable_masks(grid, robots) if robots else {}
+        any_reach = np.any(list(self._reach.values()), axis=0) if self._reach else np.zeros(grid.shape, bool)
+        reachable_frontier = any(np.any(any_reach[f.cells[:, 0], f.cells[:, 1]]) for f in frontiers)
+        if self.finished(grid, reachable_frontier) or len(V) == 0:
+            self._grid, self._batches = None, []
+            return Decision({r.robot_id: None for r in robots}, {"sheep": V, "weights": W}, done=True)
+        self.monitor.update(grid.explored_fraction(), list(self._mode.values()), t_s)
+        self._batches = batch_swarm(V, W, len(robots), int(p["n_b_min"]), int(p["n_b_max"]), self.seed)
+        return self._predator(robots, t_s)
+
+    def advance(self, robots: list[RobotState], t_s: float) -> Decision | None:
+        """Between frontier updates: V-hat integrated over the time since the last step (one
+        1 / r_s step when called on time), the batches' centres of mass moved with their
+        sheep, and the predator planning on them."""
+        if self._grid is None:
+            return None
+        robots = [r for r in robots if r.robot_id in self._reach]    # joined after F: wait for it
+        if not robots:
+            return None
         xy = np.array([r.xy for r in robots], dtype=float).reshape(-1, 2)
-        if self._last_frontiers_t is None or t_s - self._last_frontiers_t >= 1.0 / p["r_f"] - 1e-9:
-            V, W = allocate_sheep(grid, frontiers, p["f_res"])           # frontier processor
-            self.estimator.reset(V, W)
-            self.monitor.update(grid.explored_fraction(), list(self._mode.values()), t_s)
-            self._last_frontiers_t = self._last_step_t = t_s
-        dt = 1.0 / p["r_s"]
-        while t_s - self._last_step_t >= dt - 1e-9:                       # swarm estimator
+        dt = 1.0 / self.p["r_s"]
+        while t_s - self._last_step_t >= dt - 1e-9:                        # swarm estimator
             self.estimator.step(xy, dt)
             self._last_step_t += dt
+            self.steps_since_update += 1
+            self._swarm_count["steps"] += 1
+        self._batches = follow_batches(self.estimator.V_hat, self.estimator.W, self._batches)
+        return self._predator(robots, t_s)
+
+    def _predator(self, robots: list[RobotState], t_s: float) -> Decision:
+        """One predator-processor iteration on V-hat: Eq. (1) allocation and each robot's
+        plan (kept, or made afresh)."""
+        p, grid, batches = self.p, self._grid, self._batches
         V_hat, W = self.estimator.V_hat, self.estimator.W
-        reach = self.reachable_masks(grid, robots) if robots else {}
-        any_reach = np.any([m for m in reach.values()], axis=0) if reach else np.zeros(grid.shape, bool)
-        reachable_frontier = any(np.any(any_reach[f.cells[:, 0], f.cells[:, 1]]) for f in frontiers)
-        if self.finished(grid, reachable_frontier) or len(V_hat) == 0:
-            return Decision({r.robot_id: None for r in robots}, {"sheep": V_hat, "weights": W},
-                            done=True)
-        batches = batch_swarm(V_hat, W, len(robots), int(p["n_b_min"]), int(p["n_b_max"]), self.seed)
         centroids = np.array([b.centroid for b in batches])
         weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
-        targets, modes, snaps = {}, {}, {}
+        targets, modes = {}, {}
         labels = np.empty(len(V_hat), dtype=int)
         for j, b in enumerate(batches):
             labels[b.members] = j
@@ -87,7 +121,7 @@ class FroShe(Strategy):
             b = batches[k]
             pl = self._kept_plan(r, k, labels, V_hat, t_s)
             if pl is None:
-                snap = lambda w: snap_to_reachable(grid, reach[r.robot_id], w, snaps) or tuple(w)
+                snap = lambda w: snap_to_reachable(grid, self._reach[r.robot_id], w, self._snaps) or tuple(w)
                 pl = self._fresh_plan(r, b, plan(V_hat[b.members], W[b.members], k, centroids,
                                                  weights, p, self.monitor.d_t), V_hat, snap, t_s)
             self._committed[r.robot_id] = pl
@@ -96,15 +130,16 @@ class FroShe(Strategy):
             targets[r.robot_id] = tuple(pl.target)
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
                                   "assignment": assignment, "modes": modes,
-                                  "d_t": self.monitor.d_t})
+                                  "d_t": self.monitor.d_t, "swarm_steps": self.steps_since_update})
 
     def trace(self) -> dict:
-        """The rate monitor's every update as columns; rates to 6 significant digits."""
+        """The rate monitor's every update as columns, rates to 6 significant digits; how
+        many swarm-estimator steps V-hat took, over how many frontier updates."""
         names = ("t_s", "E", "dE", "FMA", "SMA", "d_t", "decision")
         cols = dict(zip(names, map(list, zip(*self.monitor.trace)))) or {k: [] for k in names}
         for k in ("E", "dE", "FMA", "SMA"):
             cols[k] = [float(f"{v:.6g}") for v in cols[k]]
-        return {"rate_monitor": cols}
+        return {"rate_monitor": cols, "swarm_estimator": dict(self._swarm_count)}
 
     def _fresh_plan(self, r: RobotState, b, pl: PredatorPlan, V_hat, snap, t_s: float) -> PredatorPlan:
         """Waypoints snapped to reachable free cells; a robot still on the same batch in the
