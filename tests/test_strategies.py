@@ -94,27 +94,35 @@ def test_eq2_eq3_and_the_compactness_rule():
     assert her.waypoints[1] == pytest.approx([2.0, 30.0])
 
 
-def test_monitor_switching_rule():
-    p = dict(P, fma_window=5, sma_window=20, d_t=6.0, d_t_step=1.0)
-    slowing = [0.05] * 20 + [0.01] * 5                        # FMA drops below SMA
+def test_monitor_changes_d_t_only_when_fma_crosses_below_sma():
+    """Fig. 5's events: d_t moves once per downward FMA/SMA crossing, across the dominant
+    mode's batch spreads (so the robots switch), never while FMA merely stays below; an
+    upward crossing is a "keep"."""
+    p = dict(P, fma_window=5, sma_window=20, d_t=6.0, d_t_margin=1.0, d_t_min=2.0, d_t_max=20.0)
     m = ExplorationRateMonitor(p)
-    E = 0.0
-    for dE in slowing:
-        E += dE
-        m.update(E, [COLLECTING])
-    assert m.d_t > 6.0 and m.decisions[-1] == "raise"
-    m = ExplorationRateMonitor(p)
-    E = 0.0
-    for dE in slowing:
-        E += dE
-        m.update(E, [HERDING])
-    assert m.d_t < 6.0 and m.decisions[-1] == "lower"
-    m = ExplorationRateMonitor(p)
-    E = 0.0
-    for dE in [0.01] * 20 + [0.05] * 5:                       # speeding up: keep
-        E += dE
-        m.update(E, [COLLECTING])
-    assert m.d_t == 6.0 and m.decisions[-1] == "keep"
+    collecting = [(COLLECTING, 9.0), (COLLECTING, 12.5), (HERDING, 4.0)]
+    herding = [(HERDING, 7.0), (HERDING, 5.0), (COLLECTING, 15.0)]
+    E, d_ts = 0.0, []
+    slow, fast, faster = 2.0 ** -7, 2.0 ** -5, 2.0 ** -3     # exact in binary: a steady rate is FMA == SMA
+
+    def feed(dEs, plans):
+        nonlocal E
+        for dE in dEs:
+            E += dE
+            d_ts.append(m.update(E, plans))
+    feed([slow] * 4, collecting)                              # under a full fast window: nothing
+    assert m.decisions == [] and d_ts == [6.0] * 4
+    feed([fast] * 16 + [slow] * 30, collecting)               # slowing: one crossing, 30 iterations below
+    assert m.decisions == ["raise"] and m.d_t == 13.5         # 12.5 (largest collecting spread) + 1
+    assert d_ts[:21] == [6.0] * 21 and d_ts[21:] == [13.5] * 29   # moved once (2nd slow step), stayed
+    feed([faster] * 3, collecting)                               # speeding up: FMA back above
+    assert m.decisions == ["raise", "keep"] and m.d_t == 13.5
+    feed([slow] * 10, herding)                                # herding dominates: lower
+    assert m.decisions == ["raise", "keep", "lower"] and m.d_t == 4.0   # 5 (smallest herding) - 1
+    feed([faster] * 3 + [0.0] * 10, [(HERDING, 2.5)])            # bounded by d_t_min
+    assert m.decisions[-2:] == ["keep", "lower"] and m.d_t == 2.0
+    changes = sum(a != b for a, b in zip(d_ts, d_ts[1:]))
+    assert changes == 3 == m.decisions.count("raise") + m.decisions.count("lower")
 
 
 @settings(max_examples=25, deadline=None)

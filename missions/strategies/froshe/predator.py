@@ -50,6 +50,7 @@ class PredatorPlan:
     waypoints: list                  # [first pose, final pose]
     stage: int = 0
     deadline: float = float("inf")   # simulated s by which the current waypoint must be reached
+    spread: float = 0.0              # largest sheep distance from C_m in the batch planned on
 
     @property
     def target(self):
@@ -59,10 +60,12 @@ class PredatorPlan:
 def plan(V: np.ndarray, W: np.ndarray, batch_index: int, centroids: np.ndarray,
          weights: np.ndarray, p: dict, d_t: float) -> PredatorPlan:
     C_m = centre_of_mass(V, W)
+    dist = np.linalg.norm(V - C_m, axis=1)
+    spread = float(dist.max())
     if not is_compact(V, C_m, d_t):
-        v_f = V[int(np.argmax(np.linalg.norm(V - C_m, axis=1)))]
-        return PredatorPlan(COLLECTING, [collecting_pose(v_f, C_m, p["p_p"], p["L"]), C_m])
+        v_f = V[int(np.argmax(dist))]
+        return PredatorPlan(COLLECTING, [collecting_pose(v_f, C_m, p["p_p"], p["L"]), C_m], spread=spread)
     C_h = adjacent_heaviest(C_m, batch_index, centroids, weights)
     if C_h is None:
-        return PredatorPlan(HERDING, [C_m, C_m])
-    return PredatorPlan(HERDING, [herding_pose(C_m, C_h, p["p_p"], p["L"]), C_h])
+        return PredatorPlan(HERDING, [C_m, C_m], spread=spread)
+    return PredatorPlan(HERDING, [herding_pose(C_m, C_h, p["p_p"], p["L"]), C_h], spread=spread)

@@ -55,11 +55,11 @@ class FroShe(Strategy):
         self._reach: dict[int, np.ndarray] = {}
         self._snaps: dict = {}
         self._batches: list = []
+        self._E = 0.0                                 # explored fraction of M at the last update
         self._last_step_t = 0.0
         self.steps_since_update = 0                   # V-hat integration steps since F arrived
         self._swarm_count = {"frontier_updates": 0, "steps": 0}
         self._prev_batch: dict[int, tuple[float, float]] = {}
-        self._mode: dict[int, str] = {}
         self._committed: dict[int, PredatorPlan] = {}
         self.seed = seed
 
@@ -77,7 +77,7 @@ class FroShe(Strategy):
         if self.finished(grid, reachable_frontier) or len(V) == 0:
             self._grid, self._batches = None, []
             return Decision({r.robot_id: None for r in robots}, {"sheep": V, "weights": W}, done=True)
-        self.monitor.update(grid.explored_fraction(), list(self._mode.values()), t_s)
+        self._E = grid.explored_fraction()
         self._batches = batch_swarm(V, W, len(robots), int(p["n_b_min"]), int(p["n_b_max"]), self.seed)
         return self._predator(robots, t_s)
 
@@ -101,10 +101,12 @@ class FroShe(Strategy):
         return self._predator(robots, t_s)
 
     def _predator(self, robots: list[RobotState], t_s: float) -> Decision:
-        """One predator-processor iteration on V-hat: Eq. (1) allocation and each robot's
-        plan (kept, or made afresh)."""
+        """One predator-processor iteration on V-hat: the rate monitor, Eq. (1) allocation
+        and each robot's plan (kept, or made afresh)."""
         p, grid, batches = self.p, self._grid, self._batches
         V_hat, W = self.estimator.V_hat, self.estimator.W
+        self.monitor.update(self._E, [(self._committed[r.robot_id].mode, self._committed[r.robot_id].spread)
+                                      for r in robots if r.robot_id in self._committed], t_s)
         centroids = np.array([b.centroid for b in batches])
         weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
@@ -125,7 +127,7 @@ class FroShe(Strategy):
                 pl = self._fresh_plan(r, b, plan(V_hat[b.members], W[b.members], k, centroids,
                                                  weights, p, self.monitor.d_t), V_hat, snap, t_s)
             self._committed[r.robot_id] = pl
-            self._mode[r.robot_id] = modes[r.robot_id] = pl.mode
+            modes[r.robot_id] = pl.mode
             self._prev_batch[r.robot_id] = b.centroid
             targets[r.robot_id] = tuple(pl.target)
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
