@@ -125,6 +125,24 @@ def test_monitor_changes_d_t_only_when_fma_crosses_below_sma():
     assert changes == 3 == m.decisions.count("raise") + m.decisions.count("lower")
 
 
+def test_monitor_events_fall_on_frontier_updates_at_r_s():
+    """Counted at r_s = 10 Hz with E changing only at the 1 Hz frontier updates (Delta E = 0
+    in between): FMA (50) and SMA (200) move only at updates, also while the slow window
+    fills, so every event is at an update iteration; the monitor acts within 60 s."""
+    m = ExplorationRateMonitor(dict(P, fma_window=50, sma_window=200))
+    rng = np.random.default_rng(3)
+    E, at = 0.0, []
+    for i in range(600):                                       # 60 s
+        if i % 10 == 0:
+            E += max(0.0, 0.02 - 0.0003 * (i // 10) + rng.normal(0, 0.004))   # slowing, noisy
+        n = len(m.decisions)
+        m.update(E, [(COLLECTING, 8.0), (HERDING, 5.0), (COLLECTING, 6.0)], i / 10)
+        at += [i] * (len(m.decisions) - n)
+    assert m.decisions and "raise" in m.decisions
+    assert all(i % 10 == 0 for i in at)
+    assert len(at) < 20                                        # events, not a drift
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(2, 60), st.integers(1, 4), st.integers(0, 10 ** 6))
 def test_batches_partition_the_swarm_and_allocation_is_one_to_one(n, robots, seed):

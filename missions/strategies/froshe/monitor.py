@@ -2,7 +2,8 @@
 
 MA(n) = (1/n) sum_{i<n} Delta E_{t-i}, one Delta E per predator-processor iteration (r_s,
 the rate the monitor's module runs at: FMA ~50 iterations = 5 s, SMA ~200 = 20 s at 10 Hz;
-E itself changes only when the frontier processor merges the map, at r_f).
+E itself changes only when the frontier processor merges the map, at r_f; with windows that
+are whole seconds, both averages change only then).
 
 "Mode switching is triggered when the FMA drops below the SMA, indicating a slowdown in
 exploration progress. If the current dominant mode is collecting, the threshold d_t is
@@ -41,9 +42,11 @@ class ExplorationRateMonitor:
         self.trace: list[tuple] = []
 
     @staticmethod
-    def moving_average(values) -> float:
-        return sum(values) / len(values) if values else 0.0
-
+    def moving_average(window: deque) -> float:
+        """MA(n) with n the window's length: before n iterations have passed, the missing
+        Delta E count as 0 (a partial window divided by its own length would drift between
+        frontier updates, Delta E being 0 there, and cross the other average spuriously)."""
+        return sum(window) / window.maxlen
     def update(self, E: float, plans: list[tuple[str, float]], t_s: float | None = None) -> float:
         """One iteration: the explored fraction E now and the robots' current (mode, batch
         spread); returns d_t."""
