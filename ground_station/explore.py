@@ -141,7 +141,8 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
                                 obstacles_latlon=world.obstacles_geodetic()))
         cut[i] = ours
     strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed, explored_target=opt.explored_target,
-                             speed_m_s=cfg.v_max_m_s, **(opt.strategy_params or {}))
+                             speed_m_s=cfg.v_max_m_s, accel_m_s2=cfg.a_max_m_s2,
+                             **(opt.strategy_params or {}))
     gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
                      log=log if opt.progress else (lambda s: None))
     run = run_info(opt, world)

@@ -77,7 +77,8 @@ def run_gs(urls: list[str], world, strategy_name: str, out: Path, config: Missio
                                 obstacles_latlon=world.obstacles_geodetic()))
     gs = Coordinator(missions, make_strategy(strategy_name, len(missions), seed=seed,
                                              explored_target=explored_target,
-                                             speed_m_s=config.v_max_m_s),
+                                             speed_m_s=config.v_max_m_s,
+                                             accel_m_s2=config.a_max_m_s2),
                      explored_target=explored_target, log=log)
     run = {"world": world.name, "area_m2": None, "strategy": strategy_name, "vehicles": len(urls),
            "seed": seed, "connections": urls}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import shapely
 from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Polygon
@@ -174,3 +175,60 @@ def test_a_square_area_leaves_every_planning_cell_usable():
     worlds plan exactly as before the region existed)."""
     g = _known_free(Area(AREA, margin_m=2.0, brake_m=0.886))
     assert g.region_cells(2).all() and g.region_mask.all()
+
+
+def test_a_collecting_route_flies_through_p_c_without_stopping():
+    """FroShe's two legs as one path (grass limits, 4 m/s, 2 m/s^2): start -> P_c -> C_m
+    with a right-angle turn at P_c. The carrot never stops before C_m and passes P_c at the
+    corner speed v_max (1 + cos 90 deg) / 2 = 2 m/s; flown to P_c alone it stops there."""
+    g = _forest_grid(trunks=((3.0, 17.0),))
+    start, p_c, c_m = (2.0, 5.0), (15.0, 5.0), (15.0, 15.0)
+    path = PathPlanner().plan_route(g, start, [p_c, c_m])
+    assert math.dist(path[-1], c_m) < 0.3 and any(math.dist(p, p_c) < 0.3 for p in path)
+
+    def fly(path):
+        f = TrajectoryFollower(4.0, 2.0)
+        f.set_path(path, keep_speed=False)
+        track = []
+        while not f.finished and len(track) < 2000:
+            xy, v = f.step(0.05)
+            track.append((xy, math.hypot(*v)))
+        return track
+    track = fly(path)
+    up = next(k for k, (_, v) in enumerate(track) if v >= 2.0)
+    moving = [v for xy, v in track[up:] if math.dist(xy, c_m) > 1.0]   # up to speed, short of C_m
+    assert min(moving) > 1.9                                   # never below the corner speed
+    at_p_c = min(track, key=lambda t: math.dist(t[0], p_c))
+    assert math.dist(at_p_c[0], p_c) < 0.2 and at_p_c[1] == pytest.approx(2.0, abs=0.2)   # 0.05 s steps
+    alone = fly(PathPlanner().plan(g, start, p_c))
+    assert math.dist(alone[-1][0], p_c) < 0.3                  # the old first leg: brakes to a stop
+    assert min(v for xy, v in alone[up:] if math.dist(xy, p_c) < 0.5) < 1.0
+
+
+def test_a_mission_keeps_its_path_when_the_route_moves_on_past_p_c():
+    """assign(P_c, [C_m]) plans one path; assign(C_m) next (the strategy passed P_c) keeps
+    it, no replan; any other change, or a lone target moved over 0.5 m, replans."""
+    from froshe_flight.clock import SimClock
+    from froshe_flight.frames import GeoOrigin
+    from froshe_flight.mavlink.transport import MemoryTransport
+    from missions.link import LockstepLink
+    from missions.runner import Mission, MissionConfig
+
+    origin = GeoOrigin(47.0, 8.0, 400.0)
+    latlon = np.array([origin.to_geodetic(x, y, 0)[:2] for x, y in AREA])
+    ours, _ = MemoryTransport.pair()
+    m = Mission(0, LockstepLink(ours, SimClock(250)), latlon, origin, MissionConfig(), log=lambda s: None)
+    m.assign((15.0, 5.0), [(15.0, 15.0)])
+    assert (m.target, m.onward) == ((15.0, 5.0), ((15.0, 15.0),)) and m._last_plan == -math.inf
+    m._last_plan = 3.0                                        # planned at 3 s
+    m.assign((15.2, 5.1), [(15.0, 15.3)])                     # the same route, within 0.5 m
+    assert m._last_plan == 3.0 and m.target == (15.0, 5.0)
+    m.assign((15.0, 15.0))                                    # moved on past P_c
+    assert (m.target, m.onward) == ((15.0, 15.0), ()) and m._last_plan == 3.0
+    m.assign((15.0, 15.8))                                    # C_m moved 0.8 m: replan
+    assert m.target == (15.0, 15.8) and m._last_plan == -math.inf
+    m._last_plan = 4.0
+    m.assign((2.0, 2.0), [(15.0, 15.8)])                      # a new first leg: replan
+    assert m._last_plan == -math.inf
+    m.assign(None)
+    assert (m.target, m.onward) == (None, ())

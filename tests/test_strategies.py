@@ -282,3 +282,35 @@ def test_swarm_estimator_integrates_between_frontier_updates_and_resets_on_one()
     froshe.decide(g, fr, robots, 1.0)                                       # F again: reset
     assert froshe.steps_since_update == 0 and np.array_equal(froshe.estimator.V_hat, V0)
     assert froshe.trace()["swarm_estimator"] == {"frontier_updates": 2, "steps": 9}
+
+
+def test_froshe_sends_c_m_onward_of_p_c_and_hands_over_at_braking_distance():
+    """Collecting: target P_c with C_m onward (one path); herding: P_d alone. With grass
+    limits (4 m/s, 2 m/s^2: 4 m braking) the last waypoint counts as reached 4 m out, so a
+    fresh plan comes before the vehicle stops; P_c itself still needs reach_m (1 m)."""
+    froshe = make_strategy("froshe", 1, seed=0, speed_m_s=4.0, accel_m_s2=2.0)
+    assert froshe.handover_m == 4.0
+    assert make_strategy("froshe", 1, seed=0, speed_m_s=1.0, accel_m_s2=1.0).handover_m == P["reach_m"]
+    collect = PredatorPlan(COLLECTING, [(2.0, 2.0), (12.0, 2.0)], 0, 100.0)
+    assert collect.onward() == [(12.0, 2.0)]
+    assert PredatorPlan(HERDING, [(2.0, 2.0), (12.0, 2.0)], 0, 100.0).onward() == []
+    assert PredatorPlan(COLLECTING, [(2.0, 2.0), (2.2, 2.1)], 0, 100.0).onward() == []   # same point
+    V_hat = np.array([[9.0, 3.0], [10.0, 2.0]])
+    labels = np.array([0, 0])
+    froshe._committed[0] = collect
+    assert froshe._kept_plan(RobotState(0, (3.5, 2.0)), 0, labels, V_hat, 1.0).stage == 0   # 1.5 m from P_c
+    kept = froshe._kept_plan(RobotState(0, (2.6, 2.0)), 0, labels, V_hat, 1.1)            # 0.6 m: on to C_m
+    assert kept.stage == 1 and kept.onward() == []
+    assert froshe._kept_plan(RobotState(0, (7.5, 2.0)), 0, labels, V_hat, 2.0) is kept     # 4.5 m from C_m
+    assert froshe._kept_plan(RobotState(0, (8.5, 2.0)), 0, labels, V_hat, 2.2) is None    # 3.5 m: next plan
+    g, fr, robots = _forest_snapshot(3)
+    for d_t, mode in ((0.5, COLLECTING), (30.0, HERDING)):           # no batch compact / all
+        froshe = make_strategy("froshe", 3, seed=0, d_t=d_t)
+        d = froshe.decide(g, fr, robots, 0.0)
+        assert set(d.debug["modes"].values()) == {mode}
+        for rid in d.debug["modes"]:
+            p_c, c_m = froshe._committed[rid].waypoints
+            apart = math.dist(p_c, c_m) >= 0.5                  # a small batch: P_c lands on C_m
+            assert d.targets[rid] == p_c
+            assert d.onward[rid] == ([c_m] if mode == COLLECTING and apart else [])
+        assert any(d.onward.values()) == (mode == COLLECTING)

@@ -15,7 +15,7 @@ def make_strategy(name: str, n_robots: int, seed: int = 0, **kw) -> Strategy:
     if name in ("froshe", "fame"):
         from importlib import import_module
         load_params = import_module(f"missions.strategies.{name}.params").load_params
-        known = {"explored_target", "speed_m_s"}
+        known = {"explored_target", "speed_m_s", "accel_m_s2"}
         overrides = {k: v for k, v in kw.items() if k not in known}
         kw = {k: v for k, v in kw.items() if k in known}
         if overrides:

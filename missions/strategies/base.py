@@ -36,11 +36,12 @@ class Strategy:
     tick_hz: float | None = None    # how often `advance` runs between frontier updates
 
     def __init__(self, n_robots: int, seed: int = 0, explored_target: float = 0.99,
-                 speed_m_s: float | None = None):
+                 speed_m_s: float | None = None, accel_m_s2: float | None = None):
         self.n_robots = n_robots
         self.rng = np.random.default_rng(seed)
         self.explored_target = explored_target
         self.speed_m_s = speed_m_s      # the vehicles' top speed, for strategies that cost in time
+        self.accel_m_s2 = accel_m_s2    # and acceleration: with the speed, their braking distance
 
     def decide(self, grid: OccupancyGrid, frontiers: list[Frontier], robots: list[RobotState],
                t_s: float) -> Decision:

@@ -4,6 +4,18 @@ Compact iff every sheep of the batch is within d_t of its centre of mass C_m.
 Collecting: P_c = v_f + p_p L (C_m - v_f)/||C_m - v_f||, then on to C_m (v_f: furthest sheep).
 Herding:    P_d = C_m - p_p L (C_m - C_h)/||C_m - C_h||, then on to C_h (C_h: centroid of the
 heaviest of the two batches nearest C_m). Targets are snapped to reachable free cells.
+
+Collecting's two legs are one path: the robot is sent to P_c with C_m onward and flies
+through P_c ("A trajectory is planned to P_c and from P_c to C_m" (Fig. 3); "Once positioned
+at P_c, the robot moves toward C_m effectively pushing the scattered virtual sheep to the
+center", METHODOLOGY, Collecting Mode), slowing only as much as the turn there needs. The
+last waypoint of either mode counts as reached at the vehicle's braking distance, so the
+next plan is taken before it stops. Departures: the paper does not say whether the robot
+halts at P_c (its trajectories come from the MRS planner), nor what follows C_m / C_h.
+Herding ("A trajectory is then planned from the current position to P_d ... and
+subsequently from P_d to C_h") is flown leg by leg: P_d -> C_h as one path was tried and
+was slower in the forest (tuning seeds 0-4, 1600 m^2, 3 UAVs: 72 93 50 65 69 s against
+61 50 53 62 63 s with collecting alone flown through).
 """
 from __future__ import annotations
 
@@ -55,6 +67,19 @@ class PredatorPlan:
     @property
     def target(self):
         return self.waypoints[min(self.stage, len(self.waypoints) - 1)]
+
+    def onward(self, merge_m: float = 0.5) -> list[tuple[float, float]]:
+        """Collecting: the waypoints after the target, flown on to through it (one nearer
+        than merge_m to the point before it adds nothing). Herding: none, P_d is reached
+        before C_h is flown to (see the module docstring)."""
+        if self.mode != COLLECTING:
+            return []
+        out, last = [], self.target
+        for w in self.waypoints[self.stage + 1:]:
+            if np.hypot(w[0] - last[0], w[1] - last[1]) >= merge_m:
+                out.append((float(w[0]), float(w[1])))
+                last = w
+        return out
 
 
 def plan(V: np.ndarray, W: np.ndarray, batch_index: int, centroids: np.ndarray,

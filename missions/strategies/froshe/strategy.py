@@ -49,6 +49,10 @@ class FroShe(Strategy):
         super().__init__(n_robots, seed, **kw)
         self.p = params or load_params()
         self.tick_hz = float(self.p["r_s"])
+        # a plan's last waypoint counts as reached this far out, where the vehicle would start
+        # braking for it: the next plan comes before it stops
+        brake = (self.speed_m_s ** 2 / (2 * self.accel_m_s2) if self.speed_m_s and self.accel_m_s2 else 0.0)
+        self.handover_m = max(float(self.p["reach_m"]), brake)
         self.estimator = SwarmEstimator(self.p, self.rng)
         self.monitor = ExplorationRateMonitor(self.p)
         self._grid: OccupancyGrid | None = None       # M at the last frontier update
@@ -110,7 +114,7 @@ class FroShe(Strategy):
         centroids = np.array([b.centroid for b in batches])
         weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
-        targets, modes = {}, {}
+        targets, modes, onward = {}, {}, {}
         labels = np.empty(len(V_hat), dtype=int)
         for j, b in enumerate(batches):
             labels[b.members] = j
@@ -130,9 +134,11 @@ class FroShe(Strategy):
             modes[r.robot_id] = pl.mode
             self._prev_batch[r.robot_id] = b.centroid
             targets[r.robot_id] = tuple(pl.target)
+            onward[r.robot_id] = pl.onward()
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
                                   "assignment": assignment, "modes": modes,
-                                  "d_t": self.monitor.d_t, "swarm_steps": self.steps_since_update})
+                                  "d_t": self.monitor.d_t, "swarm_steps": self.steps_since_update},
+                        onward=onward)
 
     def trace(self) -> dict:
         """The rate monitor's every update as columns, rates to 6 significant digits; how
@@ -153,7 +159,7 @@ class FroShe(Strategy):
         same = (prev is not None and prev.mode == pl.mode and np.linalg.norm(
             np.subtract(self._prev_batch[r.robot_id], b.centroid)) < p["f_res"] * 2)
         pl.stage = min(prev.stage, 1) if same else 0
-        at = [np.linalg.norm(np.subtract(r.xy, w)) < p["reach_m"] for w in pl.waypoints]
+        at = [np.linalg.norm(np.subtract(r.xy, w)) < self._arrive_m(pl, i) for i, w in enumerate(pl.waypoints)]
         if at[pl.stage]:
             pl.stage = 1 if not at[1] else 0 if not at[0] else 2
         if pl.stage == 2:
@@ -161,6 +167,11 @@ class FroShe(Strategy):
             pl.waypoints.append(snap(Vb[int(np.argmax(np.linalg.norm(Vb - np.asarray(r.xy), axis=1)))]))
         pl.deadline = self._deadline(r, pl, t_s)
         return pl
+
+    def _arrive_m(self, pl: PredatorPlan, stage: int) -> float:
+        """A waypoint the path runs on through counts as reached within reach_m; the last
+        one already at the vehicle's braking distance (`handover_m`)."""
+        return self.handover_m if stage >= len(pl.waypoints) - 1 else self.p["reach_m"]
 
     def _deadline(self, r: RobotState, pl: PredatorPlan, t_s: float) -> float:
         p = self.p
@@ -175,7 +186,7 @@ class FroShe(Strategy):
         pl, p = self._committed.get(r.robot_id), self.p
         if pl is None or len(V_hat) == 0 or t_s > pl.deadline:
             return None
-        if np.linalg.norm(np.subtract(r.xy, pl.target)) < p["reach_m"]:
+        if np.linalg.norm(np.subtract(r.xy, pl.target)) < self._arrive_m(pl, pl.stage):
             if pl.stage + 1 >= len(pl.waypoints):
                 return None
             pl.stage += 1
