@@ -20,7 +20,8 @@ import numpy as np
 
 from benchmarks.table import cells, change_pct, strategy_order
 
-COLOURS = {"froshe": "tab:green", "greedy": "tab:blue", "burgard": "tab:orange", "fame": "tab:purple"}
+COLOURS = {"froshe": "tab:green", "greedy": "tab:blue", "burgard": "tab:orange", "burgard2005": "tab:brown",
+           "fame": "tab:purple"}
 MODE_COLOURS = {"collecting": "tab:cyan", "herding": "tab:pink"}
 
 

@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 DEFAULTS = dict(worlds=["forest", "grass"], areas=[1600.0, 3600.0, 6400.0], vehicles=[1, 2, 3],
-                strategies=["froshe", "greedy", "burgard", "fame"], seeds=list(range(25)))
+                strategies=["froshe", "greedy", "burgard", "burgard2005", "fame"], seeds=list(range(25)))
 
 
 def _seeds(text: str) -> list[int]:

@@ -25,7 +25,7 @@ EPILOG = """exit status:
   130  interrupted by SIGINT (Ctrl-C), 143 by SIGTERM: the vehicles were landed (or, after
        a second signal, left to their failsafe) and the partial record is marked
        "interrupted": true"""
-STRATEGIES = ("froshe", "greedy", "burgard", "fame")
+STRATEGIES = ("froshe", "greedy", "burgard", "burgard2005", "fame")   # = missions.strategies.STRATEGY_NAMES
 MAX_VEHICLES = 244                # sysid = instance + 1 stays below the ground station's 245
 FLY_ALTITUDE_M = (0.5, 30.0)      # the scripted patterns climb and land within their 60 s time-outs
 

@@ -243,7 +243,7 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
     }
     record["vehicles"] = vehicle_entries(missions, gs.mode_time, gs.role_switches, gs.mode_switches, gs.figures)
     record["fleet"]["map_redundancy"] = gs.map_redundancy()
-    if trace := gs.strategy.trace():                                # FroShe's rate monitor
+    if trace := gs.strategy.trace():                # what the strategy kept of its workings
         record["strategy_trace"] = trace
     for entry, unit in zip(record["vehicles"], fleet.units):      # simulation truth
         entry["armed_at_end"] = unit.autopilot.commander.armed

@@ -314,3 +314,45 @@ def test_froshe_sends_c_m_onward_of_p_c_and_hands_over_at_braking_distance():
             assert d.targets[rid] == p_c
             assert d.onward[rid] == ([c_m] if mode == COLLECTING and apart else [])
         assert any(d.onward.values()) == (mode == COLLECTING)
+
+
+def test_burgard2005_keeps_each_target_until_reached_or_explored():
+    """As published: a robot's target stands while it is neither reached (within reach_m)
+    nor explored; then that robot alone gets a new one. The continuous variant re-assigns
+    everyone on every update."""
+    g, fr, robots = _forest_snapshot(3)
+    b = make_strategy("burgard2005", 3, seed=0)
+    first = b.decide(g, fr, robots, 0.0).targets
+    assert all(first.values()) and len(set(first.values())) == 3 and b.assignments == 3
+    moved = [RobotState(r.robot_id, (r.xy[0] + 0.5, r.xy[1] + 0.5)) for r in robots]
+    d = b.decide(g, fr, moved, 1.0)
+    assert d.targets == first and d.debug["kept"] == [0, 1, 2] and b.assignments == 3
+    at_target = [RobotState(0, (first[0][0] + 0.6, first[0][1]))] + moved[1:]   # robot 0 arrived
+    d = b.decide(g, fr, at_target, 2.0)                       # (its map unchanged: it may pick it again)
+    assert d.debug["kept"] == [1, 2] and b.assignments == 4
+    assert (d.targets[1], d.targets[2]) == (first[1], first[2])
+    seen = g.like()                                            # robot 1's target explored:
+    seen.logodds[:] = g.logodds
+    cx, cy = seen.cell_centres()
+    seen.logodds[np.hypot(cx - first[1][0], cy - first[1][1]) < 3.0] = -1.0
+    second = dict(d.targets)
+    d = b.decide(seen, extract_frontiers(seen, 3), moved, 3.0)
+    assert d.debug["kept"] == [0, 2] and (d.targets[0], d.targets[2]) == (second[0], second[2])
+    assert math.dist(d.targets[1], first[1]) >= 2.0 and b.assignments == 5
+    continuous = make_strategy("burgard", 3, seed=0)
+    assert continuous.decide(g, fr, robots, 0.0).targets == first            # the same first choice
+    far = [RobotState(0, (first[2][0] + 0.5, first[2][1]))] + moved[1:]      # robot 0 moved away
+    assert continuous.decide(g, fr, far, 1.0).targets != first               # re-assigned at once
+    again = make_strategy("burgard2005", 3, seed=0)
+    again.decide(g, fr, robots, 0.0)
+    d = again.decide(g, fr, far, 1.0)
+    assert d.debug["kept"] == [0, 1, 2] and d.targets == first               # 2005: all keep theirs
+
+
+def test_every_strategy_is_offered_wherever_strategies_are_listed():
+    from benchmarks import figures, paper
+    from froshe_flight import cli
+    assert cli.STRATEGIES == STRATEGY_NAMES
+    assert paper.DEFAULTS["strategies"] == list(STRATEGY_NAMES)
+    assert set(figures.COLOURS) == set(STRATEGY_NAMES)
+    assert {make_strategy(n, 2).name for n in STRATEGY_NAMES} == set(STRATEGY_NAMES)

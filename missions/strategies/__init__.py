@@ -5,11 +5,12 @@ from missions.strategies.base import Decision, RobotState, Strategy
 
 
 def make_strategy(name: str, n_robots: int, seed: int = 0, **kw) -> Strategy:
-    from missions.strategies.burgard import Burgard
+    from missions.strategies.burgard import Burgard, Burgard2005
     from missions.strategies.fame.strategy import Fame
     from missions.strategies.froshe.strategy import FroShe
     from missions.strategies.greedy import Greedy
-    table = {"froshe": FroShe, "greedy": Greedy, "burgard": Burgard, "fame": Fame}
+    table = {"froshe": FroShe, "greedy": Greedy, "burgard": Burgard, "burgard2005": Burgard2005,
+             "fame": Fame}
     if name not in table:
         raise ValueError(f"unknown strategy {name!r}; choose from {', '.join(table)}")
     if name in ("froshe", "fame"):
@@ -23,5 +24,5 @@ def make_strategy(name: str, n_robots: int, seed: int = 0, **kw) -> Strategy:
     return table[name](n_robots=n_robots, seed=seed, **kw)
 
 
-STRATEGY_NAMES = ("froshe", "greedy", "burgard", "fame")
+STRATEGY_NAMES = ("froshe", "greedy", "burgard", "burgard2005", "fame")
 __all__ = ["Decision", "RobotState", "Strategy", "make_strategy", "STRATEGY_NAMES"]
