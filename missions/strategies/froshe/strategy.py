@@ -1,4 +1,25 @@
-"""FroShe as a Strategy: frontier processor -> swarm processor -> predator processor."""
+"""FroShe as a Strategy: frontier processor -> swarm processor -> predator processor.
+
+Where this reading departs from the paper (METHODOLOGY), each with the line it reads:
+- r_f = 1 Hz, r_s = 10 Hz: the paper gives only "r_s >> r_f". The coordinator hands F over
+  at r_f (`decide`) and calls `advance` at r_s in between.
+- Swarm batching: "clusters V-hat into n_b distinct batches using a clustering algorithm" --
+  k-means with silhouette k on each frontier update; between updates each batch keeps its
+  sheep and its centre of mass follows them (batching.follow_batches).
+- Swarm estimator: the clustering force -(c_f/n) sum_j v_j is read relative to v_i, as a
+  push away from the others' centroid (estimator module).
+- Rate monitor: "Mode switching is triggered when the FMA drops below the SMA" -- an event
+  at the crossing; the size of the change of d_t, not given, is set to switch the dominant
+  mode; "When SMA exceeds FMA, the strategy remains unchanged" is read as FMA crossing back
+  above (monitor module).
+- Collecting: "Once positioned at P_c, the robot moves toward C_m" -- flown as one path
+  through P_c; herding's P_d then C_h leg by leg; a plan's last waypoint counts as reached
+  at the braking distance (predator module).
+- Not in the paper at all: targets snapped to reachable known-free cells; a robot keeps its
+  plan until its waypoint is reached, overdue or no longer in its batch (`_kept_plan`), and
+  its batch unless another beats it by switch_margin (allocation module), against the
+  dithering that re-clustering on every frontier update caused.
+"""
 from __future__ import annotations
 
 import numpy as np
