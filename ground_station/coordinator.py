@@ -150,7 +150,10 @@ class Coordinator:
         to the robots it names, the others keep theirs."""
         if now + 1e-9 < self._next_tick or self.decision is None or self.done_at is not None:
             return
-        self._next_tick += 1.0 / self.strategy.tick_hz
+        period = 1.0 / self.strategy.tick_hz
+        self._next_tick += period
+        if self._next_tick <= now:                    # fallen behind (a wall-clock run): no burst
+            self._next_tick = now + period
         exploring = [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
         robots = self._robots(exploring, now)
         d = self.strategy.advance(robots, now) if robots else None
