@@ -7,7 +7,8 @@ Link state comes from each vehicle's heartbeats (missions.runner): a vehicle nev
 "waiting", not lost; one that falls silent is reported lost and drops out of the allocation
 (its batch goes to the others, its own PX4 failsafe looks after it); when its heartbeats
 return it is reported back and rejoins. A vehicle an autopilot failsafe took out of OFFBOARD
-drops out of the allocation too, left to its mission's recovery rule (missions.runner).
+drops out of the allocation too, left to its mission's recovery rule (missions.runner), and so
+does one a pilot took over; the run then lasts until the pilot has it disarmed.
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ class VehicleFigures:
         return d
 
 
-IDLE = (State.DONE, State.LINK_LOST, State.CONNECT, State.PILOT)   # states that no longer hold a run
+IDLE = (State.DONE, State.LINK_LOST, State.CONNECT)      # states that no longer hold a run
 
 
 class Coordinator:
@@ -91,7 +92,9 @@ class Coordinator:
     def finished(self, aborted: bool) -> bool:
         """Every vehicle done; or, once one is done or the run aborted, the rest out of reach
         (never connected, or link lost and left to their failsafe)."""
-        states = [m.state for m in self.missions]
+        # a vehicle a pilot flies keeps the run going (and the ground station's heartbeat,
+        # which PX4's data-link failsafe watches) until it is disarmed
+        states = [State.DONE if m.state == State.PILOT and not m.armed else m.state for m in self.missions]
         if all(s == State.DONE for s in states):
             return True
         return all(s in IDLE for s in states) and (aborted or State.DONE in states)

@@ -201,6 +201,8 @@ class Mission:
         self.home = None                      # (lat, lon, alt, local z)
         self.origin_seen = self.armable = False
         self.custom_mode, self.armed = None, False
+        self.system_status = M.MAV_STATE_UNINIT
+        self._arm_sent = False                # the mission asked to arm (else an armed vehicle is a pilot's)
         self.target: tuple[float, float] | None = None
         self.mode_label = "-"
         self.last_heard_s = -math.inf         # any message from the vehicle
@@ -228,7 +230,6 @@ class Mission:
         self.hold_for_start = False           # the operator's start gate (arming waits for it)
         self.status_texts: list[tuple[float, int, str]] = []      # STATUSTEXT heard: (t, severity, text)
         self._allowed: set = set()            # modes the mission's own commands lead to
-        self._unexpected_since: float | None = None
         self._settled: set = set()            # ... narrowed to these once the first is seen
 
     # --- bookkeeping ---------------------------------------------------------------------
@@ -287,8 +288,11 @@ class Mission:
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.last_heartbeat_s = now
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.system_status = m.system_status          # PX4: CRITICAL while a failsafe acts
             if m.custom_mode in self._settled:
                 self._allowed = set(self._settled)
+            elif self.state in WATCHED and m.custom_mode not in self._allowed:
+                self.link.closed = True            # not ours: nothing more goes out until decided
         elif t == "LOCAL_POSITION_NED":
             offset = self.link.now_s() - m.time_boot_ms / 1000.0      # least-delayed sample wins
             if self._boot_offset_s is None or offset < self._boot_offset_s or \
@@ -375,13 +379,17 @@ class Mission:
             self._lost_from = self.state
             self._go(State.LINK_LOST, f"no heartbeat for {LINK_LOST_S:.0f} s; the vehicle's failsafe flies it")
             return
+        if self.state in WATCHED and self._not_ours(now):
+            return
+        if self.state in (State.WAIT_HEALTH, State.UPLOAD_FENCE, State.ARM) and self.armed and \
+                not self._arm_sent:
+            self._pilot_took_over("armed by someone else before the mission did")
+            return
         if self.abort_requested and self.state not in (State.ABORT, State.DONE, State.LAND):
             if self.state == State.CONNECT:
                 self._go(State.DONE, f"aborted before the vehicle connected ({self.abort_why})")
                 return
             self._abort(self.abort_why)
-        if self.state in WATCHED and self._not_ours(now):
-            return
         handler = getattr(self, f"_s_{self.state.value}")
         handler(now)
 
@@ -458,6 +466,7 @@ class Mission:
             self._go(State.TAKEOFF, f"armed, take off to {self.cfg.altitude_m} m")
         elif r is None and M.MAV_CMD_COMPONENT_ARM_DISARM not in self.cmd.pending:
             self.cmd.send(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            self._arm_sent = True
         elif r is not None and r != M.MAV_RESULT_ACCEPTED:
             self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
             if self.in_state_s() > 30.0:
@@ -544,45 +553,48 @@ class Mission:
     def _expect(self, *modes) -> None:
         """The mission just commanded a mode change: the mode now and `modes` are its own
         (narrowed to `modes` once the vehicle reports the first of them)."""
-        self._allowed = {self.custom_mode, *modes}
+        current = {self.custom_mode} if self.custom_mode in self._allowed or not self._allowed else set()
+        self._allowed = current | set(modes)
         self._settled = set(modes)
 
     def _not_ours(self, now) -> bool:
         """True when the vehicle flies a mode the mission did not command, or was disarmed by
-        someone else. A failsafe announces itself (PX4's STATUSTEXT, WARNING or worse, as it
-        acts): the rule of the module docstring meets it. Anything else is a pilot's doing and
-        the vehicle is theirs from then on (`_pilot_took_over`). While it waits for the
-        announcement (FAILSAFE_TEXT_S at most) the mission sends the vehicle nothing."""
+        someone else. A failsafe says so: PX4's HEARTBEAT reports MAV_STATE_CRITICAL (or
+        worse) while one acts, and it announces it (STATUSTEXT "Failsafe ..." or the cause,
+        WARNING or worse); the rule of the module docstring meets it. Anything else is a
+        pilot's doing, and the vehicle is theirs from then on (`_pilot_took_over`)."""
         disarm_handled = self.state in (State.TAKEOFF, State.RECOVER, State.LAND, State.ABORT)
         if not self.armed and disarm_handled:       # (PX4 holds a disarmed vehicle: any mode)
-            self._unexpected_since, self.link.closed = None, False
+            self.link.closed = False
             return False
         if self.custom_mode in self._allowed or self.custom_mode is None:
-            self._unexpected_since, self.link.closed = None, False
+            self.link.closed = False
             if self.armed:
                 return False
             self._go(State.DONE, "disarmed, not by the mission: it sends the vehicle nothing more")
             return True
         label = mode_label(self.custom_mode)
-        if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN):
+        failsafe = self._failsafe_now(now)
+        if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN) and failsafe:
+            self.link.closed = False
             self._lost_from = self.state            # PX4's offboard-loss failsafe, link back
             self._resume(f"vehicle left OFFBOARD ({label}) during a link outage")
-            return True
-        if self._unexpected_since is None:
-            self._unexpected_since = now
-        if self._failsafe_announced(self._unexpected_since - FAILSAFE_TEXT_S):
-            self._unexpected_since, self.link.closed = None, False
+        elif failsafe:
+            self.link.closed = False
             self._autopilot_took_over()
-        elif now - self._unexpected_since >= FAILSAFE_TEXT_S:
-            self._unexpected_since = None
-            self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe announced")
         else:
-            self.link.closed = True                  # hold everything until it is clear whose
+            self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe")
         return True
 
-    def _failsafe_announced(self, since_s: float) -> bool:
-        return any(t >= since_s and severity <= M.MAV_SEVERITY_WARNING
-                   for t, severity, _ in self.status_texts[-8:])
+    def _failsafe_now(self, now) -> bool:
+        """PX4 reports a failsafe acting: HEARTBEAT system_status CRITICAL or worse, or a
+        failsafe announced (STATUSTEXT, WARNING or worse) in the last FAILSAFE_TEXT_S."""
+        if self.system_status in (M.MAV_STATE_CRITICAL, M.MAV_STATE_EMERGENCY,
+                                  M.MAV_STATE_FLIGHT_TERMINATION):
+            return True
+        return any(t >= now - FAILSAFE_TEXT_S and severity <= M.MAV_SEVERITY_WARNING and
+                   ("failsafe" in str(text).lower() or "fence" in str(text).lower())
+                   for t, severity, text in self.status_texts[-8:])
 
     def _pilot_took_over(self, why: str) -> None:
         """From now on the vehicle is the pilot's: the mission sends it nothing but the ground
@@ -601,7 +613,12 @@ class Mission:
         """Carry on after the link came back: where the vehicle is now decides how."""
         was = self._lost_from
         self._lost_from = None
-        self._expect()                               # where the vehicle is now is the start
+        if self.armed and self.custom_mode not in self._allowed and \
+                not self._failsafe_now(self.link.now_s()) and not self.abort_requested:
+            self._pilot_took_over(f"{mode_label(self.custom_mode)} chosen while the link was down, "
+                                  "no failsafe")
+            return
+        self._allowed, self._settled = {self.custom_mode}, set()   # where it is now is the start
         if self.abort_requested:
             if self.armed:
                 self._abort(f"{why}; {self.abort_why} pending")
@@ -691,11 +708,14 @@ class Mission:
     # --- the autopilot's failsafes ---------------------------------------------------------
     def _autopilot_took_over(self) -> None:
         """The vehicle left OFFBOARD on its own: apply the rule of the module docstring."""
+        self._allowed, self._settled = {self.custom_mode}, set()      # the failsafe's mode, known
         mode = mode_label(self.custom_mode)
         cause = f"{mode}" + (f", PX4: {self.last_warning!r}" if self.last_warning else "")
         self.log(f"[vehicle {self.vehicle}] {self.link.now_s():8.2f} s  OPERATOR: the vehicle left "
                  f"OFFBOARD ({cause})")
-        if self.custom_mode == HOLD_MODE:
+        if self.custom_mode == HOLD_MODE and "fence" not in self.last_warning.lower():
+            action, why = "follow", "the autopilot holds it (a failsafe's delay, COM_FAIL_ACT_T)"
+        elif self.custom_mode == HOLD_MODE:
             used = sum(1 for f in self.record.failsafes if f[3] == "recover")
             goal = self._recovery_point()
             if used >= self.cfg.fence_recoveries:

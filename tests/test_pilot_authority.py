@@ -2,7 +2,9 @@
 pymavlink, sticks centred) switches one of two vehicles to POSCTL mid-exploration. From the
 vehicle's first HEARTBEAT in POSCTL on, the mission sends that vehicle nothing but
 heartbeats -- counted on the wire by a relay between the ground station and the vehicle --
-the vehicle stays in POSCTL, and the other vehicle explores the rest of the area."""
+the vehicle stays in POSCTL, and the other vehicle explores the rest of the area. The run
+(and its heartbeat, which PX4's data-link failsafe watches) lasts until the pilot has
+landed it."""
 from __future__ import annotations
 
 import socket
@@ -84,6 +86,8 @@ class Pilot:
                                                source_component=190, dialect="common")
         self.want = threading.Event()
         self.accepted = threading.Event()
+        self.land = threading.Event()
+        self.landing_at: float | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -101,6 +105,9 @@ class Pilot:
                 last_cmd = now
                 mav.command_long_send(self.conn.target_system, 1, M.MAV_CMD_DO_SET_MODE, 0,
                                       M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3, 0, 0, 0, 0, 0)
+            if self.land.is_set() and self.landing_at is None:
+                self.landing_at = now
+                mav.command_long_send(self.conn.target_system, 1, M.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0)
             while (m := self.conn.recv_match(blocking=False)) is not None:
                 if m.get_type() == "HEARTBEAT" and not self.conn.target_system:
                     self.conn.target_system = m.get_srcSystem()
@@ -135,11 +142,13 @@ def test_a_pilot_switching_one_of_two_vehicles_to_posctl_gets_it_and_the_other_f
         lines.append(text)
         if "[vehicle 1]" in text and "-> explore" in text:
             pilot.want.set()                     # the pilot takes vehicle 1 once it explores
+        if "[vehicle 0]" in text and "-> done" in text:
+            pilot.land.set()                     # and lands it once the other is down
     try:
         rec = run_gs([f"udpin:127.0.0.1:{p}" for p in gs_ports], world, "greedy",
                      tmp_path / "gs", MissionConfig(**ENVIRONMENT_LIMITS["grass"]), duration_s=150.0,
                      log=log, map_every_s=1e9)
-        modes_at_end = list(relays[1].modes[-3:])
+        ended = time.monotonic()
     finally:
         done.set()
         sim.join(timeout=10)
@@ -151,9 +160,15 @@ def test_a_pilot_switching_one_of_two_vehicles_to_posctl_gets_it_and_the_other_f
     after = relays[1].after
     # from its first HEARTBEAT in POSCTL on: nothing from the mission but its 1 Hz heartbeat
     assert set(after) == {"HEARTBEAT"} and after["HEARTBEAT"] >= 3, after
-    assert modes_at_end == [POSCTL] * 3                           # still the pilot's at the end
+    assert pilot.landing_at is not None and ended > pilot.landing_at       # it waited for the pilot
+    switched = relays[1].modes.index(POSCTL)
+    pilots = relays[1].modes[switched:]
+    k = next(i for i, mode in enumerate(pilots) if mode != POSCTL)
+    assert k >= 5 and pilots[k] == (4 << 16) | (6 << 24)                # POSCTL until the pilot's LAND
+    assert set(pilots[k:]) <= {(4 << 16) | (6 << 24), (4 << 16) | (3 << 24)}   # (Hold once disarmed)
     v0, v1 = rec["vehicles"]
     assert v1["final_state"] == "pilot" and v1["pilot"]["mode_label"] == "POSCTL"
+    assert "disarmed at the end of the run" in v1["outcome"]
     assert any(a["vehicle"] == 1 and a["kind"] == "pilot" for a in rec["fleet"]["alerts"])
     assert v0["final_state"] == "done" and v0["outcome"] == "landed and disarmed (over home)"
     assert rec["fleet"]["explored_fraction"] >= 0.99                # vehicle 0 covered the rest

@@ -358,8 +358,8 @@ def test_a_busy_port_is_a_one_line_error(tmp_path):
 
 def test_alerts_come_from_what_the_ground_station_hears():
     """Vehicles seen only through their MAVLink links: leaving OFFBOARD for POSCTL with no
-    failsafe announced is a pilot (after FAILSAFE_TEXT_S), for LAND right after PX4's warning
-    a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
+    failsafe (HEARTBEAT status ACTIVE, nothing announced) is a pilot, at once; for LAND right
+    after PX4's geofence warning a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
     from froshe_flight.clock import SimClock
     from froshe_flight.frames import GeoOrigin
     from froshe_flight.mavlink.link import LinkKind, MavlinkLink
@@ -367,7 +367,7 @@ def test_alerts_come_from_what_the_ground_station_hears():
     from ground_station.alerts import AlertWatcher
     from ground_station.coordinator import Coordinator
     from missions.link import LockstepLink
-    from missions.runner import FAILSAFE_TEXT_S, LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
+    from missions.runner import LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
     from missions.strategies import make_strategy
 
     clock = SimClock(250)
@@ -403,14 +403,9 @@ def test_alerts_come_from_what_the_ground_station_hears():
         assert hear(heartbeat(6), who=k) == []
         mission.state = State.EXPLORE
         mission._expect(OFFBOARD_MODE)
-    assert hear(heartbeat(3), decide=True) == []         # POSCTL: whose? nothing sent meanwhile
-    assert m.state == State.EXPLORE and m.link.closed
-    for _ in range(4):                                   # FAILSAFE_TEXT_S, both still heard
-        for _ in range(clock.ticks(FAILSAFE_TEXT_S / 4)):
-            clock.advance()
-        news = hear(heartbeat(6), who=1) + hear(heartbeat(3), decide=True)
-    assert news == [(0, "pilot", "pilot has control (POSCTL): the mission sends it nothing "
-                                              "more; its batch goes to the others")]
+    assert hear(heartbeat(3), decide=True) == [          # POSCTL, no failsafe: the pilot's, at once
+        (0, "pilot", "pilot has control (POSCTL): the mission sends it nothing more; its batch goes to the others")]
+    assert m.link.closed
     assert m.state == State.PILOT and m.record.pilot["mode_label"] == "POSCTL"
     assert hear(M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"Geofence violated"), who=1) == \
         [(1, "vehicle", "vehicle says: Geofence violated")]

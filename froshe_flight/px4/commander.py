@@ -259,6 +259,9 @@ class Commander:
             return TEMPORARILY_REJECTED
         if mode == Px4Mode.AUTO_TAKEOFF:
             return self.takeoff(math.nan)
+        if self.failsafe:                   # a user's mode change takes over from the failsafe
+            self.say(INFO, "Failsafe: user took over")
+            self.failsafe = False
         self._enter(mode)
         return ACCEPTED
 
