@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -74,6 +75,7 @@ def _fmt(value: float) -> str:
 _COUNT = _number(int, 1, high=MAX_VEHICLES)
 _SOME_COUNT = _number(int, 0, high=MAX_VEHICLES)
 _POSITIVE = _number(float, 0, strict=True)
+_NON_NEGATIVE = _number(float, 0)
 _SEED = _number(int, 0, high=2 ** 32 - 1)
 _AREA = _number(float, MIN_AREA_M2, high=MAX_AREA_M2, unit=" m^2 (the map memory limit)")
 _FLY_ALTITUDE = _number(float, FLY_ALTITUDE_M[0], high=FLY_ALTITUDE_M[1], unit=" m")
@@ -278,6 +280,7 @@ def _gs(args: argparse.Namespace) -> int:
         if saved.exists():
             _put_back(urls, saved, "after the NO-GO")
         return EXIT_INCOMPLETE
+    config = dataclasses.replace(config, envelope_on_vehicle=True)
     try:
         record = run_gs(urls, world, args.strategy, Path(args.out), config, args.seed, args.duration,
                         scan_urls=args.scan, web=_web_options(args), terminal=sys.stdin)
@@ -315,22 +318,27 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
     from missions.runner import mission_area
     origin, area = GeoOrigin(*world.home), world.area_geodetic()
     geometry = mission_area(area, world.obstacles_geodetic(), origin, config)     # the flight's own
-    go = True
-    for i, session in enumerate(_sessions(urls)):
+    sessions, tables = _sessions(urls), []
+    for i, session in enumerate(sessions):                 # 1. every vehicle GO ...
         t_end = time.monotonic() + wait_s
         checks = preflight(session, area, origin, max_home_distance_m)
         while not all(c.ok for c in checks) and time.monotonic() < t_end:
             print(f"vehicle {i}: waiting for GO ({', '.join(c.item for c in checks if not c.ok)})")
             time.sleep(1.0)
             checks = preflight(session, area, origin, max_home_distance_m)
-        if envelope is not None and all(c.ok for c in checks):
-            env = Envelope(session, config.altitude_m, config.band_m)
+        tables.append(checks)
+    go = all(c.ok for checks in tables for c in checks)
+    if envelope is not None and go:                        # 2. ... before any is changed
+        for i, (session, checks) in enumerate(zip(sessions, tables)):
+            env = Envelope(session, config.altitude_m, config.band_m, config.v_max_m_s)
             checks += env.save_originals(envelope, i)
             if all(c.ok for c in checks):
                 checks += env.apply_parameters()
                 checks += env.apply_fence(fence_items(geometry, origin, session.link.target_system))
+    for i, checks in enumerate(tables):
         print(table(i, checks))
-        go = go and all(c.ok for c in checks)
+    go = all(c.ok for checks in tables for c in checks)
+    for session in sessions:
         session.link.close()
     print("preflight: GO" if go else "preflight: NO-GO")
     return EXIT_COMPLETED if go else EXIT_INCOMPLETE
@@ -359,8 +367,10 @@ def _restore(urls: list[str], path: Path) -> int:
         raise UsageError(f"--restore {path}: cannot read saved parameters ({exc})") from None
     ok = True
     for i, session in enumerate(_sessions(urls)):
-        if str(i) not in saved:
-            raise UsageError(f"--restore {path}: nothing saved for vehicle {i}")
+        if str(i) not in saved:                     # never changed: nothing to put back
+            print(f"vehicle {i}: nothing saved in {path}, left as it is")
+            session.link.close()
+            continue
         checks = restore(session, saved[str(i)])
         print(table(i, checks))
         ok = ok and all(c.ok for c in checks)
@@ -520,8 +530,9 @@ def build_parser() -> argparse.ArgumentParser:
     gs.add_argument("--preflight", action="store_true",
                     help="connect, print the go / no-go table per vehicle and exit (never arms); "
                          "exit 0 on GO, 3 on NO-GO")
-    gs.add_argument("--max-home-distance", type=_POSITIVE, default=20.0,
-                    help="preflight: home must lie inside the area and within this many metres of it")
+    gs.add_argument("--max-home-distance", type=_NON_NEGATIVE, default=2.0,
+                    help="preflight: home must lie inside the area or at most this many metres "
+                         "outside it (a launch point beside it; the fence must still hold home)")
     gs.add_argument("--envelope", metavar="FILE", default=None,
                     help="with --preflight: save each vehicle's parameters to FILE, then set and "
                          "read back the failsafe parameters and the fence")

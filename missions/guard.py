@@ -64,19 +64,20 @@ class SetpointGuard:
         if abs(v[2]) > self.vzmax:
             v[2] = math.copysign(self.vzmax, v[2])
             clamped = True
-        if self._last is not None and self._rate_limit(p):
+        if self._last is not None and self._rate_limit(p, v):
             self.counts.rate_limited += 1
         self._last = p.copy()
         self.counts.sent += 1
         self.counts.clamped += int(clamped)
         return tuple(p.tolist()), tuple(v.tolist())
 
-    def _rate_limit(self, p: np.ndarray) -> bool:
+    def _rate_limit(self, p: np.ndarray, v: np.ndarray) -> bool:
         """Move p (in place) at most v_max * dt horizontally and v_z * dt vertically from the
         last setpoint sent. Containment wins when the last one lay outside (after `reset_to`
         outside the region or the band); from inside, the step stays inside: a straight step
         that would cut a concave corner is put on the nearest point inside (still within the
-        limit), or the setpoint holds for this tick."""
+        limit), or the setpoint holds for this tick -- with no velocity, which PX4 would add to
+        its position loop and fly past the held point."""
         last, limited = self._last, False
         step_xy = p[:2] - last[:2]
         dxy = math.hypot(step_xy[0], step_xy[1])
@@ -90,6 +91,7 @@ class SetpointGuard:
                     q = last[:2] + (q - last[:2]) * (self.step_xy / d)
                 if not contains(self.region, q[0], q[1]):
                     q = last[:2]
+                    v[:2] = 0.0
             p[:2] = q
         lo_d, hi_d = self.ground - self.band[1], self.ground - self.band[0]
         dz = p[2] - last[2]

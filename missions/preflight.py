@@ -34,10 +34,12 @@ PX4_MULTIROTORS = {M.MAV_TYPE_QUADROTOR, M.MAV_TYPE_HEXAROTOR, M.MAV_TYPE_OCTORO
 RETRIES, TIMEOUT_S = 4, 1.0                  # MAVSDK's mission/parameter protocol figures
 
 
-def failsafe_parameters(altitude_m: float, band_m: tuple[float, float]) -> dict[str, tuple[float, str]]:
+def failsafe_parameters(altitude_m: float, band_m: tuple[float, float],
+                        v_max_m_s: float = 1.0) -> dict[str, tuple[float, str]]:
     """What the vehicle's own failsafes must do while exploring below the canopy: stay in the
     band. Every loss or breach ends in Hold or Land where the vehicle is; RTL is flown by the
-    mission itself along a planned path, so PX4's straight-line RTL is kept at band height."""
+    mission itself along a planned path, so PX4's straight-line RTL is kept at band height.
+    (With MPC_XY_CRUISE, the speed PX4's Hold repositions fly: all the mission ever sets.)"""
     return {"GF_ACTION": (2, "int32"),              # fence breach: Hold (in the band)
             "GF_MAX_VER_DIST": (band_m[1], "float"),   # altitude limit above home
             "COM_OF_LOSS_T": (1.0, "float"),         # offboard lost after 1 s ...
@@ -48,7 +50,8 @@ def failsafe_parameters(altitude_m: float, band_m: tuple[float, float]) -> dict[
             "COM_LOW_BAT_ACT": (2, "int32"),         # critical battery -> Land
             "MIS_TAKEOFF_ALT": (altitude_m, "float"),
             "RTL_RETURN_ALT": (altitude_m, "float"),
-            "RTL_DESCEND_ALT": (max(2.0, altitude_m), "float")}
+            "RTL_DESCEND_ALT": (max(2.0, altitude_m), "float"),
+            "MPC_XY_CRUISE": (max(3.0, v_max_m_s), "float")}
 
 
 @dataclass
@@ -148,7 +151,7 @@ class Session:
 
 
 def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
-              max_home_distance_m: float = 20.0, min_battery: float = 0.5) -> list[Check]:
+              max_home_distance_m: float = 2.0, min_battery: float = 0.5) -> list[Check]:
     """The go / no-go items for one vehicle (never arms)."""
     checks: list[Check] = []
     hb = session.expect("HEARTBEAT", 3.0, lambda m: m.get_srcComponent() == 1)
@@ -193,9 +196,10 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
         area, here = Polygon(to_plane(area_latlon, origin)), Point(x, y)
         inside = area.contains(here)
         dist = 0.0 if inside else area.exterior.distance(here)
-        checks.append(Check("home", inside and dist <= max_home_distance_m,
+        checks.append(Check("home", dist <= max_home_distance_m,          # inside, or just beside it
                             f"{lat:.6f}, {lon:.6f}: " + ("inside the area" if inside else
-                                                        f"{dist:.0f} m outside the area")))
+                                                        f"{dist:.1f} m outside the area (at most "
+                                                        f"{max_home_distance_m:g} m)")))
     rc_mode = session.get_param("COM_RC_IN_MODE")
     checks.append(Check("parameters", rc_mode is not None,
                         "parameters readable" if rc_mode is not None else "PARAM_REQUEST_READ unanswered"))
@@ -205,9 +209,10 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
 class Envelope:
     """The safety envelope on one vehicle: set, verified by readback, and restorable."""
 
-    def __init__(self, session: Session, altitude_m: float, band_m: tuple[float, float]):
+    def __init__(self, session: Session, altitude_m: float, band_m: tuple[float, float],
+                 v_max_m_s: float = 1.0):
         self.session = session
-        self.wanted = failsafe_parameters(altitude_m, band_m)
+        self.wanted = failsafe_parameters(altitude_m, band_m, v_max_m_s)
         self.original: dict[str, float] = {}
 
     def save_originals(self, path: Path, vehicle: int) -> list[Check]:

@@ -137,6 +137,8 @@ class MissionConfig:
     battery_critical: float = 0.07          # PX4's BAT_CRIT_THR: below it, it lands where it is
     scan_stale_s: float = 1.0               # no LiDAR scan this long: hold position ...
     scan_lost_s: float = 10.0               # ... and this long: land where it is
+    envelope_on_vehicle: bool = False       # preflight put (and read back) the parameters it
+                                            # would set: it sets none (froshe gs)
 
     @property
     def brake_m(self) -> float:
@@ -219,7 +221,7 @@ class Mission:
         self._fence_sent = False
         self._prev_pos = None
         self.battery = None                   # % remaining (SYS_STATUS), None: not reported
-        self.last_scan_s: float | None = None   # when the last OBSTACLE_DISTANCE arrived
+        self.last_scan_s: float | None = None   # when the last scan was put in the map
         self._scan_hold: tuple | None = None     # where it holds while scans are stale
         self.abort_requested = False
         self.abort_why = "operator abort"        # what asked for it (the coordinator says)
@@ -328,8 +330,9 @@ class Mission:
             else:                                      # the envelope is on the vehicle, or no flight
                 self._abort(f"fence refused (MISSION_ACK {m.type}): no flight without it")
         if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
+            inserted = self.builder.inserted
             self.builder.handle(m)
-            if t == "OBSTACLE_DISTANCE":
+            if self.builder.inserted > inserted:           # mapped, not only heard
                 self.last_scan_s = now
 
     def _handle_scan_link(self, m) -> None:
@@ -348,8 +351,10 @@ class Mission:
             self.scans_stamped_on_arrival += 1
         else:
             return
+        inserted = self.builder.inserted
         self.builder.handle(m, scan_time_us=t_us)
-        self.last_scan_s = now
+        if self.builder.inserted > inserted:
+            self.last_scan_s = now
 
     # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
@@ -421,7 +426,8 @@ class Mission:
     def _configure(self) -> None:
         cfg, send = self.cfg, self.link.send
         ts = self.link.target_system
-        for name, value, ptype in (("MIS_TAKEOFF_ALT", cfg.altitude_m, "float"),  # PX4 raises
+        for name, value, ptype in () if cfg.envelope_on_vehicle else (
+                                   ("MIS_TAKEOFF_ALT", cfg.altitude_m, "float"),  # PX4 raises
                                    ("RTL_RETURN_ALT", cfg.altitude_m, "float"),     # lower ones
                                    ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m), "float"),
                                    ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s), "float"),
@@ -647,7 +653,8 @@ class Mission:
     def _guards(self, now) -> bool:
         """The mission's own guards while it flies the vehicle: the battery (low: home along
         a planned path inside the band; critical: land where it is) and the LiDAR (scans
-        stale: hold position; lost: land). True when one acted."""
+        stale -- none put in the map, e.g. no pose to place it at: hold position; lost: land).
+        True when one acted."""
         pct = self.battery
         if pct is not None and pct < 100 * self.cfg.battery_critical:
             self._land(f"battery critical ({pct} % < {100 * self.cfg.battery_critical:.0f} %), landing here")
