@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
-from missions.runner import State
+from missions.runner import State, mode_label
 
 # PX4's battery warning thresholds (BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR defaults), in %
 BATTERY_LEVELS = ((15, "low"), (7, "critical"), (5, "emergency"))
@@ -63,7 +63,9 @@ class AlertWatcher:
                 out.append(Alert(t, i, "link", f"link lost: no heartbeat for {silent:.1f} s; "
                                                "its batch goes to the others"))
             else:
-                out.append(Alert(t, i, "link", "link back: it rejoins the exploration"))
+                m = self.missions[i]
+                rejoins = "" if m.state in (State.PILOT, State.DONE) else "; it rejoins the exploration"
+                out.append(Alert(t, i, "link", f"link back in {mode_label(m.custom_mode)}" + rejoins))
         self._link_events_seen = len(self.gs.link_events)
         return out
 

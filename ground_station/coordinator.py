@@ -19,7 +19,7 @@ import numpy as np
 
 from missions.frontiers import extract_frontiers
 from missions.mapping import merge
-from missions.runner import State
+from missions.runner import State, mode_label
 from missions.strategies import RobotState
 
 STOPPED_M_S = 0.2            # slower than this while exploring counts as stopped
@@ -85,7 +85,8 @@ class Coordinator:
                          f"{now - m.last_heartbeat_s:.1f} s); re-allocating its batch")
             elif was == "lost":
                 self.link_events.append((round(now, 2), i, "back"))
-                self.log(f"[gs] {now:8.2f} s  vehicle {i} link back; it rejoins the exploration")
+                self.log(f"[gs] {now:8.2f} s  vehicle {i} link back in {mode_label(m.custom_mode)}"
+                         + ("" if m.state in (State.PILOT, State.DONE) else "; it rejoins the exploration"))
             else:
                 self.log(f"[gs] {now:8.2f} s  vehicle {i} connected (sysid {m.link.target_system})")
 

@@ -186,7 +186,11 @@ class CommandSender:
                 self.link.target_system, 1, pc.command, pc.retries, *pc.params))
 
     def handle(self, msg) -> None:
-        if msg.get_type() == "COMMAND_ACK" and msg.command in self.pending:
+        """A COMMAND_ACK for one of ours: addressed to us, or to nobody (MAVLink 1 has no
+        target) -- another ground station's ACK of the same command is not ours."""
+        if msg.get_type() == "COMMAND_ACK" and msg.command in self.pending and \
+                getattr(msg, "target_system", 0) in (0, GCS_SYSID) and \
+                getattr(msg, "target_component", 0) in (0, GCS_COMPID):
             if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
                 self.pending[msg.command].sent_at = self.link.now_s() + 2.5
                 return

@@ -429,7 +429,7 @@ def test_alerts_come_from_what_the_ground_station_hears():
     hear(heartbeat(3))
     gs.step(clock.time_s)
     assert [(a.vehicle, a.kind, a.text) for a in watch.check(clock.time_s)] == \
-        [(0, "link", "link back: it rejoins the exploration")]
+        [(0, "link", "link back in POSCTL")]                     # vehicle 0 is the pilot's
     assert len(watch.alerts) == 8
 
 
