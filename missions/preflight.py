@@ -183,6 +183,21 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
     prearm = st is not None and bool(st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
     checks.append(Check("estimator", prearm, "arming checks pass (EKF, sensors)" if prearm else
                         "arming checks not passing (estimator or sensors not ready)"))
+    es = session.seen.get("ESTIMATOR_STATUS") or session.expect(
+        "ESTIMATOR_STATUS", TIMEOUT_S, None, M.MAVLink_command_long_message(
+            ts, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 0, 0, 0, 0, 0, 0))
+    need = (M.ESTIMATOR_ATTITUDE | M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_POS_HORIZ_ABS
+            | M.ESTIMATOR_POS_VERT_ABS)
+    bad = M.ESTIMATOR_GPS_GLITCH | M.ESTIMATOR_ACCEL_ERROR
+    checks.append(Check("EKF flags", es is not None and es.flags & need == need and not es.flags & bad,
+                        "no ESTIMATOR_STATUS" if es is None else
+                        f"flags 0x{es.flags:04x}: attitude, velocity, absolute position "
+                        + ("yes" if es.flags & need == need else "NOT ALL")
+                        + (", GPS glitch or accelerometer error" if es.flags & bad else "")))
+    rc = M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    if st is not None:                                            # what a pilot can do now
+        checks.append(Check("RC", True, "RC receiver healthy" if st.onboard_control_sensors_health & rc
+                            else "no RC: a pilot takes over from a GCS (MANUAL_CONTROL or mode)"))
     battery = None if st is None or st.battery_remaining < 0 else st.battery_remaining / 100.0
     checks.append(Check("battery", battery is not None and battery >= min_battery,
                         "unknown" if battery is None else
@@ -200,9 +215,11 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
                             f"{lat:.6f}, {lon:.6f}: " + ("inside the area" if inside else
                                                         f"{dist:.1f} m outside the area (at most "
                                                         f"{max_home_distance_m:g} m)")))
-    rc_mode = session.get_param("COM_RC_IN_MODE")
-    checks.append(Check("parameters", rc_mode is not None,
-                        "parameters readable" if rc_mode is not None else "PARAM_REQUEST_READ unanswered"))
+    now = {n: session.get_param(n) for n in ("COM_RC_IN_MODE", "GF_ACTION", "COM_OBL_RC_ACT", "NAV_DLL_ACT",
+                                             "COM_LOW_BAT_ACT", "RTL_RETURN_ALT")}
+    checks.append(Check("parameters", None not in now.values(),
+                        ", ".join(f"{n} {v:g}" for n, v in now.items() if v is not None)
+                        if None not in now.values() else "PARAM_REQUEST_READ unanswered"))
     return checks
 
 
