@@ -3,6 +3,7 @@ and `froshe` programs run as processes, their output lines kept as they come."""
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -68,3 +69,44 @@ class Run:
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
+
+
+class Relay:
+    """A UDP relay between one vehicle and the ground station (the GS listens on `gs_port`,
+    the vehicle sends to `port`). Subclasses look at or drop each datagram: `up` (ground
+    station -> vehicle) and `down` return False to drop it."""
+
+    def __init__(self, gs_port: int):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.gs, self.vehicle = ("127.0.0.1", gs_port), None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def up(self, data: bytes) -> bool:
+        return True
+
+    def down(self, data: bytes) -> bool:
+        return True
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (TimeoutError, OSError):
+                continue
+            if addr == self.gs:
+                if self.up(data) and self.vehicle:
+                    self.sock.sendto(data, self.vehicle)
+            else:
+                self.vehicle = addr
+                if self.down(data):
+                    self.sock.sendto(data, self.gs)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.sock.close()

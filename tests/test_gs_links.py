@@ -26,7 +26,7 @@ from ground_station.gs import run_gs
 from missions.preflight import failsafe_parameters
 from missions.runner import LAND_MODE as LAND
 from missions.runner import MissionConfig
-from tests.sitl_harness import Run
+from tests.sitl_harness import Relay, Run
 
 
 def _free_port() -> int:
@@ -35,39 +35,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-class Radio:
-    """A UDP relay between one vehicle and the ground station that the test switches off:
-    both directions are dropped while `cut` is set (a radio out of range)."""
+class Radio(Relay):
+    """A relay the test switches off: both directions are dropped while `cut` is set (a
+    radio out of range)."""
 
     def __init__(self, gs_port: int):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.gs, self.vehicle = ("127.0.0.1", gs_port), None
-        self.cut, self._stop = threading.Event(), threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self.cut = threading.Event()
+        super().__init__(gs_port)
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (TimeoutError, OSError):
-                continue
-            if self.cut.is_set():
-                continue
-            if addr == self.gs:
-                if self.vehicle:
-                    self.sock.sendto(data, self.vehicle)
-            else:
-                self.vehicle = addr
-                self.sock.sendto(data, self.gs)
+    def up(self, data: bytes) -> bool:
+        return not self.cut.is_set()
 
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.sock.close()
+    down = up
 
 
 def test_never_connected_is_waiting_and_a_lost_link_is_reported_both_ways(tmp_path):

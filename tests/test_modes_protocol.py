@@ -18,7 +18,7 @@ def _replies(pilot, kind, cmd, *params):
 
 
 def test_modes_and_protocol_version_as_px4_answers_them(tmp_path):
-    with running_fleet(1, speed_factor=4.0, state_dir=tmp_path) as fleet:
+    with running_fleet(1, speed_factor=4.0, state_dir=tmp_path):
         pilot = Pilot()
         n = len(LISTED_MODES)
         result, every = _replies(pilot, "AVAILABLE_MODES", M.MAV_CMD_REQUEST_MESSAGE,

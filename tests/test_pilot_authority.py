@@ -21,6 +21,7 @@ from froshe_flight.sitl import build_world_fleet, run_realtime
 from ground_station.explore import ENVIRONMENT_LIMITS
 from ground_station.gs import run_gs
 from missions.runner import MissionConfig
+from tests.sitl_harness import Relay
 
 POSCTL = 3 << 16
 
@@ -31,50 +32,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-class CountingRelay:
-    """Relays UDP between a vehicle and the ground station, decoding both directions: once
-    the vehicle's HEARTBEAT reports POSCTL, every ground-station message is counted by type."""
+class CountingRelay(Relay):
+    """A relay decoding both directions: once the vehicle's HEARTBEAT reports POSCTL, every
+    ground-station message is counted by type."""
 
     def __init__(self, gs_port: int):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.gs, self.vehicle = ("127.0.0.1", gs_port), None
-        self.up, self.down = M.MAVLink(None), M.MAVLink(None)     # decoders only
-        self.up.robust_parsing = self.down.robust_parsing = True
+        self.up_parser, self.down_parser = M.MAVLink(None), M.MAVLink(None)     # decoders only
+        self.up_parser.robust_parsing = self.down_parser.robust_parsing = True
         self.switched_at: float | None = None
         self.after: dict[str, int] = {}
         self.modes: list[int] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        super().__init__(gs_port)
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (TimeoutError, OSError):
-                continue
-            if addr == self.gs:
-                if self.switched_at is not None:
-                    for m in self.up.parse_buffer(data) or []:
-                        self.after[m.get_type()] = self.after.get(m.get_type(), 0) + 1
-                if self.vehicle:
-                    self.sock.sendto(data, self.vehicle)
-            else:
-                self.vehicle = addr
-                for m in self.down.parse_buffer(data) or []:
-                    if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
-                        self.modes.append(m.custom_mode)
-                        if m.custom_mode == POSCTL and self.switched_at is None:
-                            self.switched_at = time.monotonic()
-                self.sock.sendto(data, self.gs)
+    def up(self, data: bytes) -> bool:
+        if self.switched_at is not None:
+            for m in self.up_parser.parse_buffer(data) or []:
+                self.after[m.get_type()] = self.after.get(m.get_type(), 0) + 1
+        return True
 
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.sock.close()
+    def down(self, data: bytes) -> bool:
+        for m in self.down_parser.parse_buffer(data) or []:
+            if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                self.modes.append(m.custom_mode)
+                if m.custom_mode == POSCTL and self.switched_at is None:
+                    self.switched_at = time.monotonic()
+        return True
 
 
 class Pilot:
