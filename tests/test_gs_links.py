@@ -211,17 +211,42 @@ def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
         sitl.finish(20)
 
 
+class CompanionClock(Relay):
+    """The companion computer's own clock, AHEAD_S ahead of the vehicle's: its scans'
+    time_usec and its TIMESYNC answers (tc1) are rewritten on their way to the ground station."""
+    AHEAD_S = 1000.0
+
+    def __init__(self, gs_port: int):
+        self.parser, self.encoder = M.MAVLink(None), M.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.parser.robust_parsing = True
+        super().__init__(gs_port)
+
+    def down(self, data: bytes) -> bool:
+        for m in self.parser.parse_buffer(data) or []:
+            if m.get_type() == "OBSTACLE_DISTANCE":
+                m.time_usec += int(self.AHEAD_S * 1e6)
+            elif m.get_type() == "TIMESYNC" and m.tc1 > 0:
+                m.tc1 += int(self.AHEAD_S * 1e9)
+            else:
+                continue
+            self.encoder.seq = m.get_seq()
+            self.sock.sendto(m.pack(self.encoder), self.gs)
+        return False
+
+
 def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
     """`--scan URL`: the LiDAR's OBSTACLE_DISTANCE on a link of its own, stamped in the
-    companion's clock (here the vehicle's second MAVLink link, whose clock is the simulation's).
-    TIMESYNC with both ends carries each scan into the vehicle's boot clock: the estimated
-    offsets match the true one (simulation clock - ours) and the area is mapped."""
+    companion's clock -- here the vehicle's second MAVLink link behind a relay that puts the
+    companion's clock 1000 s ahead. TIMESYNC with both ends carries each scan into the
+    vehicle's boot clock: the estimated offsets match the true ones (simulation clock - ours,
+    + 1000 s for the companion), scans meet their poses, and the area is mapped."""
     world = generate("grass", 400, seed=0)
     fleet = build_world_fleet(world, 1, state_dir=tmp_path / "st")
     gs_port, scan_port = _free_port(), _free_port()
+    companion = CompanionClock(scan_port)
     ap = fleet.autopilots[0]
     ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
-    lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", scan_port)), LinkKind.NORMAL, "lidar")
+    lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.NORMAL, "lidar")
     lidar.intervals_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 200_000          # the companion's 5 Hz
     lidar.next_due_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 0
     done = threading.Event()
@@ -246,9 +271,11 @@ def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
         done.set()
         sim.join(timeout=10)
         fleet.close()
+        companion.close()
     m = seen["missions"][0]
     lidar_offset, vehicle_offset = m.scan_sync.offset_s, m.vehicle_sync.offset_s
-    assert abs(lidar_offset - truth) < 0.05 and abs(vehicle_offset - truth) < 0.05, (lidar_offset, truth)
+    assert abs(lidar_offset - CompanionClock.AHEAD_S - truth) < 0.05, (lidar_offset, truth)
+    assert abs(vehicle_offset - truth) < 0.05, (vehicle_offset, truth)
     assert m.scan_sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
     assert rec["completed"] and rec["fleet"]["explored_fraction"] >= 0.99
     scans = rec["vehicles"][0]["scans"]
