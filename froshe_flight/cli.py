@@ -328,6 +328,9 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
             checks = preflight(session, area, origin, max_home_distance_m)
         tables.append(checks)
     go = all(c.ok for checks in tables for c in checks)
+    for session, checks in zip(sessions, tables):           # PX4 drops a fence without home
+        checks.append(_fence_holds_home(session, geometry, origin))
+    go = all(c.ok for checks in tables for c in checks)
     if envelope is not None and go:                        # 2. ... before any is changed
         for i, (session, checks) in enumerate(zip(sessions, tables)):
             env = Envelope(session, config.altitude_m, config.band_m, config.v_max_m_s)
@@ -342,6 +345,24 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
         session.link.close()
     print("preflight: GO" if go else "preflight: NO-GO")
     return EXIT_COMPLETED if go else EXIT_INCOMPLETE
+
+
+def _fence_holds_home(session, geometry, origin):
+    """PX4 accepts the upload of a fence whose inclusion polygon leaves home out, then does
+    not use it ("Geofence invalid, doesn't contain Home"): a NO-GO before it is uploaded."""
+    import math as _m
+
+    from shapely.geometry import Point
+
+    from missions.preflight import Check
+    home = session.seen.get("HOME_POSITION")
+    if home is None:
+        return Check("fence", False, "no HOME_POSITION to check the fence against")
+    x, y, _ = origin.to_ned(_m.radians(home.latitude * 1e-7), _m.radians(home.longitude * 1e-7), origin.alt_m)
+    inside = geometry.fence.contains(Point(x, y))
+    return Check("fence", inside, "holds home" if inside else
+                 f"home {geometry.fence.exterior.distance(Point(x, y)):.1f} m outside the fence: "
+                 "PX4 would not use it")
 
 
 ORIGINALS = "vehicle-parameters.json"         # the vehicles' own values, saved before a flight

@@ -461,6 +461,10 @@ class Mission:
                 self._t_state = self.link.now_s()
 
     def _s_arm(self, now):
+        if any("geofence invalid" in str(text).lower() for t, _, text in self.status_texts
+               if t >= self._t_state - 1.0):            # PX4 took the upload, then dropped it
+            self._abort(f"PX4 does not use the fence ({self.last_warning!r}): no flight without it")
+            return
         if self.hold_for_start:
             return
         r = self.cmd.result(M.MAV_CMD_COMPONENT_ARM_DISARM)

@@ -3,7 +3,9 @@ sitl`'s autopilot over real UDP: the go / no-go table, the safety envelope put o
 and read back, the vehicle's own values restored, and never an arming."""
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 
 import pytest
 from shapely.geometry import Polygon
@@ -76,3 +78,37 @@ def test_envelope_is_set_read_back_and_restored(tmp_path, vehicle, capsys):
     code = main(["gs", "--connect", URL, "--restore", str(saved), "--out", str(tmp_path / "o")])
     assert code == 0
     assert {n: ap.params[n] for n in before} == pytest.approx(before)
+
+
+def test_a_fence_without_home_is_a_no_go_and_nothing_flies(tmp_path, vehicle, capsys):
+    """Home 14 m beside a grass area (allowed by --max-home-distance 20) but outside the fence
+    the mission would upload (the area grown by 7.386 m): PX4 would take the upload and then
+    not use it (no home inside), so the preflight says NO-GO before anything is changed."""
+    _wait_ready(vehicle)
+    ap = vehicle.autopilots[0]
+    before = ap.params["GF_ACTION"]
+    world = _world(tmp_path, 10.0, 10.0)                           # home 10 m south, 10 m west
+    code = main(["gs", "--connect", URL, "--world", world, "--max-home-distance", "20",
+                 "--preflight-wait", "5", "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert code == 3 and re.search(r"ok  home .* 14\.3 m outside the area \(at most 20 m\)", out), out
+    assert re.search(r"NO  fence +home [\d.]+ m outside the fence: PX4 would not use it", out)
+    assert "no flight: preflight NO-GO, nothing armed" in out
+    assert ap.params["GF_ACTION"] == before and not ap.commander.armed and ap.commander._armed_at == 0.0
+    assert not (tmp_path / "o" / "vehicle-parameters.json").exists()          # nothing changed
+    assert not (tmp_path / "o" / "record.json").exists()
+
+
+def test_a_parameter_the_vehicle_does_not_take_is_a_no_go(tmp_path, vehicle, capsys):
+    """A vehicle whose firmware caps GF_MAX_VER_DIST at 3 m answers the envelope's 4 m (the
+    band's top) with its old value: the readback differs, so it is a NO-GO."""
+    _wait_ready(vehicle)
+    ap = vehicle.autopilots[0]
+    ap.params.defs["GF_MAX_VER_DIST"] = dataclasses.replace(ap.params.definition("GF_MAX_VER_DIST"), max=3)
+    world = _world(tmp_path, -5.0, -5.0)
+    code = main(["gs", "--connect", URL, "--world", world, "--preflight", "--envelope",
+                 str(tmp_path / "saved.json"), "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert code == 3 and "preflight: NO-GO" in out
+    assert re.search(r"NO  GF_MAX_VER_DIST +[\d.]+ \(want 4\.0\)", out), out
+    assert not ap.commander.armed
