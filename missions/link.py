@@ -113,8 +113,12 @@ class TimeSync:
     `window` samples the one with the shortest round trip is the estimate (the least
     delayed, as NTP does)."""
 
-    def __init__(self, link, period_s: float = 1.0, window: int = 10, max_rtt_s: float = 0.5):
-        self.link, self.period_s, self.max_rtt_s = link, period_s, max_rtt_s
+    def __init__(self, link, component: int | None = None, period_s: float = 1.0, window: int = 10,
+                 max_rtt_s: float = 0.5):
+        """`component`: only that component's answers count (every component of a system
+        answers a TIMESYNC request: PX4 as 1, a companion as its own id); None: any."""
+        self.link, self.component = link, component
+        self.period_s, self.max_rtt_s = period_s, max_rtt_s
         self.samples: list[tuple[float, float]] = []          # (round trip, offset) in s
         self.window = window
         self._next_s = -float("inf")
@@ -134,7 +138,8 @@ class TimeSync:
             self.link.send(mavlink.MAVLink_timesync_message(0, int(now_s * 1e9)))
 
     def handle(self, msg, now_s: float) -> None:
-        if msg.get_type() != "TIMESYNC" or msg.tc1 <= 0:
+        if msg.get_type() != "TIMESYNC" or msg.tc1 <= 0 or \
+                (self.component is not None and msg.get_srcComponent() != self.component):
             return
         sent_s = msg.ts1 / 1e9
         rtt = now_s - sent_s

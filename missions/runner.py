@@ -179,9 +179,12 @@ class Mission:
         self.scan_link = scan_link            # a companion LiDAR's own connection, if any
         self._boot_offset_s: float | None = None   # our clock - the vehicle's boot clock
         # a companion's scans are stamped in its own clock: TIMESYNC with it and with the
-        # vehicle carries them into the vehicle's boot clock, the poses' (MAVROS does the same)
-        self.vehicle_sync = TimeSync(self.link) if scan_link is not None else None
+        # vehicle carries them into the vehicle's boot clock, the poses' (MAVROS does the same).
+        # A companion is the --scan link, or a component other than the autopilot's (1) that
+        # sends OBSTACLE_DISTANCE over the vehicle link (through a router or PX4's forwarding).
+        self.vehicle_sync = TimeSync(self.link, component=1) if scan_link is not None else None
         self.scan_sync = TimeSync(scan_link) if scan_link is not None else None
+        self.companion_syncs: dict[int, TimeSync] = {}      # vehicle-link companions by component
         self.scans_stamped_on_arrival = 0      # companion scans before both clocks were known
         self.area_latlon = np.asarray(area_latlon, dtype=float)
         self.map_origin = map_origin
@@ -286,8 +289,17 @@ class Mission:
             self._outage_end_s = now
         self.last_heard_s = now
         self.cmd.handle(m)
-        if self.vehicle_sync is not None:
-            self.vehicle_sync.handle(m, now)
+        if t == "TIMESYNC":
+            for sync in (self.vehicle_sync, *self.companion_syncs.values()):
+                if sync is not None:
+                    sync.handle(m, now)
+        elif t == "OBSTACLE_DISTANCE" and m.get_srcComponent() != 1 and self.scan_link is None:
+            compid = m.get_srcComponent()                 # a companion's scan, in its own clock
+            if self.vehicle_sync is None:
+                self.vehicle_sync = TimeSync(self.link, component=1)
+            sync = self.companion_syncs.setdefault(compid, TimeSync(self.link, component=compid))
+            self._companion_scan(m, sync, now)
+            return
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.last_heartbeat_s = now
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -337,14 +349,19 @@ class Mission:
                 self.last_scan_s = now
 
     def _handle_scan_link(self, m) -> None:
-        """OBSTACLE_DISTANCE from the separate LiDAR connection, its time_usec (the companion's
-        clock) carried into the vehicle's boot clock with both TIMESYNC offsets, so it meets
-        the poses from the vehicle link; until both are known, stamped on arrival."""
+        """OBSTACLE_DISTANCE from the separate LiDAR connection."""
         now = self.link.now_s()
         self.scan_sync.handle(m, now)
-        if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None:
+        if m.get_type() == "OBSTACLE_DISTANCE":
+            self._companion_scan(m, self.scan_sync, now)
+
+    def _companion_scan(self, m, sync: TimeSync, now: float) -> None:
+        """A companion's scan: its time_usec (the companion's clock) carried into the
+        vehicle's boot clock with both TIMESYNC offsets, so it meets the poses; until both
+        are known, stamped on arrival."""
+        if self.builder is None:
             return
-        lidar, vehicle = self.scan_sync.offset_s, self.vehicle_sync.offset_s
+        lidar, vehicle = sync.offset_s, self.vehicle_sync.offset_s
         if lidar is not None and vehicle is not None:
             t_us = int(round((m.time_usec / 1e6 - lidar + vehicle) * 1e6))
         elif self._boot_offset_s is not None:
@@ -366,9 +383,10 @@ class Mission:
                 self._handle_scan_link(m)
         self.cmd.tick()
         now = self.link.now_s()
-        if self.scan_sync is not None and self.state not in (State.DONE, State.PILOT):
-            self.vehicle_sync.tick(now)
-            self.scan_sync.tick(now)
+        if self.vehicle_sync is not None and self.state not in (State.DONE, State.PILOT):
+            for sync in (self.vehicle_sync, self.scan_sync, *self.companion_syncs.values()):
+                if sync is not None:
+                    sync.tick(now)
         if now >= self._next_heartbeat_s and self.state != State.DONE:
             # the ground station's 1 Hz HEARTBEAT: PX4's data-link check (NAV_DLL_ACT) watches it
             self._next_heartbeat_s = now + 1.0

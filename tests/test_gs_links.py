@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 
+import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
@@ -212,20 +213,32 @@ def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
 
 
 class CompanionClock(Relay):
-    """The companion computer's own clock, AHEAD_S ahead of the vehicle's: its scans'
-    time_usec and its TIMESYNC answers (tc1) are rewritten on their way to the ground station."""
+    """A companion computer with its own clock, AHEAD_S ahead of the vehicle's: its scans'
+    time_usec and its TIMESYNC answers (tc1) are rewritten on their way to the ground station.
+    `as_component`: the companion sits on the vehicle's link (behind a router) under that
+    component id -- the autopilot's scans are re-sent as its, and each TIMESYNC answer of the
+    autopilot's is passed on and answered again by the companion; None: a link of its own."""
     AHEAD_S = 1000.0
 
-    def __init__(self, gs_port: int):
-        self.parser, self.encoder = M.MAVLink(None), M.MAVLink(None, srcSystem=1, srcComponent=1)
+    def __init__(self, gs_port: int, as_component: int | None = None):
+        self.parser = M.MAVLink(None)
         self.parser.robust_parsing = True
+        self.as_component = as_component
+        self.encoder = M.MAVLink(None, srcSystem=1, srcComponent=as_component or 1)
         super().__init__(gs_port)
 
     def down(self, data: bytes) -> bool:
         for m in self.parser.parse_buffer(data) or []:
-            if m.get_type() == "OBSTACLE_DISTANCE":
+            t = m.get_type()
+            if self.as_component is not None and not (t == "OBSTACLE_DISTANCE" or
+                                                      (t == "TIMESYNC" and m.tc1 > 0)):
+                self.sock.sendto(m.get_msgbuf(), self.gs)          # the autopilot's own
+                continue
+            if t == "TIMESYNC" and m.tc1 > 0 and self.as_component is not None:
+                self.sock.sendto(m.get_msgbuf(), self.gs)          # the autopilot answers too
+            if t == "OBSTACLE_DISTANCE":
                 m.time_usec += int(self.AHEAD_S * 1e6)
-            elif m.get_type() == "TIMESYNC" and m.tc1 > 0:
+            elif t == "TIMESYNC" and m.tc1 > 0:
                 m.tc1 += int(self.AHEAD_S * 1e9)
             else:
                 continue
@@ -234,19 +247,29 @@ class CompanionClock(Relay):
         return False
 
 
-def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
-    """`--scan URL`: the LiDAR's OBSTACLE_DISTANCE on a link of its own, stamped in the
-    companion's clock -- here the vehicle's second MAVLink link behind a relay that puts the
-    companion's clock 1000 s ahead. TIMESYNC with both ends carries each scan into the
+@pytest.mark.parametrize("where", ["own link", "vehicle link"])
+def test_companion_scans_are_timed_with_timesync(tmp_path, where):
+    """A companion LiDAR's OBSTACLE_DISTANCE, stamped in the companion's clock -- 1000 s ahead
+    of the vehicle's -- on a link of its own (`--scan URL`), or over the vehicle link under
+    the companion's component id (191). TIMESYNC with both ends carries each scan into the
     vehicle's boot clock: the estimated offsets match the true ones (simulation clock - ours,
-    + 1000 s for the companion), scans meet their poses, and the area is mapped."""
+    + 1000 s for the companion), scans meet their poses (a sign error would drop them all),
+    and the area is mapped."""
     world = generate("grass", 400, seed=0)
     fleet = build_world_fleet(world, 1, state_dir=tmp_path / "st")
     gs_port, scan_port = _free_port(), _free_port()
-    companion = CompanionClock(scan_port)
     ap = fleet.autopilots[0]
-    ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
-    lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.NORMAL, "lidar")
+    if where == "own link":
+        companion = CompanionClock(scan_port)
+        ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
+        lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.NORMAL,
+                            "lidar")
+        scan_urls = [f"udpin:127.0.0.1:{scan_port}"]
+    else:
+        companion = CompanionClock(gs_port, as_component=191)
+        lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.ONBOARD,
+                            "api")
+        scan_urls = []
     lidar.intervals_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 200_000          # the companion's 5 Hz
     lidar.next_due_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 0
     done = threading.Event()
@@ -264,7 +287,7 @@ def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
     try:
         rec = run_gs([f"udpin:127.0.0.1:{gs_port}"], world, "greedy", tmp_path / "gs",
                      MissionConfig(**ENVIRONMENT_LIMITS["grass"]), duration_s=120.0, log=lambda s: None,
-                     map_every_s=1e9, scan_urls=[f"udpin:127.0.0.1:{scan_port}"])
+                     map_every_s=1e9, scan_urls=scan_urls)
         truth = fleet.sim.clock.time_s - time.monotonic()
     finally:
         gs_module.Mission = make
@@ -273,10 +296,11 @@ def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
         fleet.close()
         companion.close()
     m = seen["missions"][0]
-    lidar_offset, vehicle_offset = m.scan_sync.offset_s, m.vehicle_sync.offset_s
+    sync = m.scan_sync if where == "own link" else m.companion_syncs[191]
+    lidar_offset, vehicle_offset = sync.offset_s, m.vehicle_sync.offset_s
     assert abs(lidar_offset - CompanionClock.AHEAD_S - truth) < 0.05, (lidar_offset, truth)
     assert abs(vehicle_offset - truth) < 0.05, (vehicle_offset, truth)
-    assert m.scan_sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
+    assert sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
     assert rec["completed"] and rec["fleet"]["explored_fraction"] >= 0.99
     scans = rec["vehicles"][0]["scans"]
     assert scans["inserted"] > 20 and scans["dropped_stale"] <= 0.05 * scans["inserted"], scans
