@@ -280,7 +280,8 @@ def _gs(args: argparse.Namespace) -> int:
         if saved.exists():
             _put_back(urls, saved, "after the NO-GO")
         return EXIT_INCOMPLETE
-    config = dataclasses.replace(config, envelope_on_vehicle=True)
+    config = dataclasses.replace(config, envelope_on_vehicle=True, battery_low=args.battery_low / 100.0,
+                                 battery_critical=min(config.battery_critical, args.battery_low / 100.0))
     try:
         record = run_gs(urls, world, args.strategy, Path(args.out), config, args.seed, args.duration,
                         scan_urls=args.scan, web=_web_options(args), terminal=sys.stdin)
@@ -557,6 +558,9 @@ def build_parser() -> argparse.ArgumentParser:
     gs.add_argument("--envelope", metavar="FILE", default=None,
                     help="with --preflight: save each vehicle's parameters to FILE, then set and "
                          "read back the failsafe parameters and the fence")
+    gs.add_argument("--battery-low", type=_number(float, 0, high=100, unit=" %"), default=15.0,
+                    help="below this charge a vehicle flies home inside the band and lands "
+                         "(PX4's BAT_LOW_THR); below BAT_CRIT_THR (7 %%) it lands where it is")
     gs.add_argument("--preflight-wait", type=_POSITIVE, default=60.0,
                     help="before a flight: seconds a vehicle may take to come GO (the preflight "
                          "and envelope run before any arming)")
