@@ -67,7 +67,6 @@ def mode_label(custom_mode: int | None) -> str:
 FAILSAFE_TEXT_S = 2.0           # PX4 announces a failsafe (STATUSTEXT, WARNING or worse) as it acts
 SETPOINT_HZ = 20.0
 RECOVER_TIMEOUT_S = 30.0
-PLAN_FROM_SETPOINT_M = 1.0      # farther from its setpoint than this, a plan starts at the vehicle
 RECOVER_INSET_M = 0.5           # the recovery point lies this much deeper than the braking margin
 LINK_LOST_S = 3.0                  # three missed 1 Hz heartbeats (QGC, MAVSDK: 3 s)
 OUTAGE_S = 1.0                     # a silence this long starves PX4's offboard (COM_OF_LOSS_T)
@@ -560,14 +559,6 @@ class Mission:
         last = self.guard._last if self.guard is not None else None
         return None if last is None else (float(last[0]) + self.offset[0], float(last[1]) + self.offset[1])
 
-    def _plan_start(self):
-        """Where a new plan starts: at the last setpoint, so the setpoints run on without a
-        jump (as PX4's trajectory generators start from the current setpoint) and never
-        chase a plan that restarted behind them, cutting its corners; at the vehicle when
-        the two have come apart (PLAN_FROM_SETPOINT_M)."""
-        sp, here = self._setpoint_map(), self.position_map
-        return sp if sp is not None and math.dist(sp, here) <= PLAN_FROM_SETPOINT_M else here
-
     def _follow(self, now, goal_map, replan_s: float) -> None:
         if now - self._last_check >= 0.5:                  # obstacles seen since the last plan?
             self._last_check = now
@@ -576,7 +567,7 @@ class Mission:
                 self.replans_blocked += 1
         if goal_map is not None and now - self._last_plan >= replan_s:
             self._last_plan = now
-            start = self._plan_start()
+            start = self.position_map
             stop = stopping_point(start, self.vel_xy, self.cfg.a_max_m_s2)
             path = self.planner.plan(self.shared or self.grid, start, goal_map, stop)
             self._planned = path is not None
@@ -704,7 +695,7 @@ class Mission:
             return True
         if silent >= self.cfg.scan_stale_s:
             if self._scan_hold is None:
-                self._scan_hold = self._plan_start()            # on the path it was flying
+                self._scan_hold = self._setpoint_map() or self.position_map   # on its path
                 self.follower.set_path([self._scan_hold], keep_speed=False)
                 self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  no LiDAR scan for {silent:.1f} s: holding")
             if self._tick_setpoint(now):
