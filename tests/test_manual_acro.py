@@ -28,15 +28,19 @@ class Pilot:
         self.msgs: list = []
 
     def fly(self, sim_s: float, until=None):
-        """Send the sticks for `sim_s` simulated seconds (or until `until(msg)`), keeping
-        what arrives."""
-        end = time.monotonic() + sim_s / SPEED
-        got = []
-        while time.monotonic() < end:
+        """Send the sticks for `sim_s` simulated seconds -- on the vehicle's clock, as its
+        messages' time_boot_ms tell, so a loaded host that slows the simulation does not cut
+        the manoeuvre short -- or until `until(msg)`, keeping what arrives."""
+        deadline = time.monotonic() + 20.0 * sim_s / SPEED + 5.0
+        got, t0, t = [], None, None
+        while time.monotonic() < deadline and (t0 is None or t - t0 < sim_s * 1000):
             self.m.mav.manual_control_send(1, *self.sticks, 0)
             stop = time.monotonic() + 0.05
             while (msg := self.m.recv_match(blocking=True, timeout=max(0.0, stop - time.monotonic()))):
                 got.append(msg)
+                if hasattr(msg, "time_boot_ms"):
+                    t = msg.time_boot_ms
+                    t0 = t if t0 is None else t0
                 if until is not None and until(msg):
                     self.msgs += got
                     return got

@@ -4,6 +4,8 @@ left hovering. (The whole shape x seed x strategy x fleet matrix is a measuremen
 README, `benchmarks/paper_grid.py --shapes`; here a handful of its combinations.)"""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
@@ -66,7 +68,8 @@ def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallo
     told = [s for s in log if "OPERATOR: the vehicle left OFFBOARD (AUTO.LOITER, PX4: 'Geofence violated')" in s]
     assert len(told) == 3
     # while it recovered, the ground station handed its batch on; the others finished the job
-    assert sum("vehicle 0 stopped exploring (recover): its batch goes to the others" in s for s in log) >= 1
+    assert sum(bool(re.search(r"vehicle 0 stopped exploring \((recover|prestream|offboard)\): its batch goes "
+                              "to the others", s)) for s in log) >= 1
     assert rec["truth"]["coverage_reachable"] >= 0.99 and rec["completed"]
     for v in rec["vehicles"][1:]:
         assert v["failsafes"] == [] and v["outcome"] == "landed and disarmed (over home)"

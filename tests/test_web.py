@@ -157,7 +157,7 @@ def test_replay_shows_the_recorded_run_and_its_final_map(watched_run, browser, t
         page = _open(browser, run.url())
         page.wait_for_selector("#replaybar:not([hidden])")
         page.wait_for_function("document.getElementById('phase').textContent === 'end of the recorded run'")
-        assert abs(_shown_pct(page) - 100 * rec["fleet"]["explored_fraction"]) <= 0.05
+        assert abs(_shown_pct(page) - 100 * rec["fleet"]["explored_fraction"]) <= 0.05 + 1e-9   # one decimal
         assert _table(page) == ["done"] * 3
         served = page.evaluate("""async () => Array.from(new Uint8Array(await (await fetch(
             '/map.png?t=' + document.getElementById('slider').max)).arrayBuffer()))""")
