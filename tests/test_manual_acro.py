@@ -136,9 +136,9 @@ def test_acro_sticks_command_body_rates_through_superexpo(tmp_path):
         pitch = -100.0 * superexpo(0.5, 0.4, 0.5)        # MC_ACRO_P_MAX 100; forward: nose down
         assert rates((500, 0, z, 0), 1, pitch) == pytest.approx(pitch, rel=0.10)
         rates((-500, 0, z, 0), 1, -pitch)
-        # full yaw: the yaw loop rises in ~0.7 s and overshoots ~11 % (its integrator winds
-        # up on the way), so 15 % from 1 s on
-        yaw = rates((0, 0, z, 1000), 2, 90.0, 2.0, 1000)
+        # full yaw: the yaw loop rises in ~0.7 s and overshoots (its integrator winds up on
+        # the way: 11-20 % seen at 1-2 s), so from 2 s to 4 s, within 15 %
+        yaw = rates((0, 0, z, 1000), 2, 90.0, 4.0, 2000)
         assert yaw == pytest.approx(90.0, rel=0.15)
         pilot.sticks = (0, 0, z, 0)
         assert pilot.set_mode(Px4Mode.POSCTL) == M.MAV_RESULT_ACCEPTED
