@@ -288,7 +288,7 @@ def _gs(args: argparse.Namespace) -> int:
     except WebServerError as exc:
         _put_back(urls, saved, "no flight")
         raise _page_error(exc) from None
-    still_armed = [v["vehicle"] for v in record["vehicles"] if v["final_state"] not in ("done",)
+    still_armed = [v["vehicle"] for v in record["vehicles"] if v["final_state"] != "done"
                    or "disarmed" not in (v.get("outcome") or "")]
     if still_armed:
         print(f"parameters NOT put back: vehicle(s) {', '.join(map(str, still_armed))} may still fly on "
@@ -315,7 +315,7 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
     how long a vehicle may take to come GO (an estimator converging, a GPS fix) before it
     counts as NO-GO (before a flight)."""
     from froshe_flight.frames import GeoOrigin
-    from missions.preflight import Envelope, fence_items, preflight, table
+    from missions.preflight import Envelope, fence_holds_home, fence_items, preflight, table
     from missions.runner import mission_area
     origin, area = GeoOrigin(*world.home), world.area_geodetic()
     geometry = mission_area(area, world.obstacles_geodetic(), origin, config)     # the flight's own
@@ -328,9 +328,8 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
             time.sleep(1.0)
             checks = preflight(session, area, origin, max_home_distance_m)
         tables.append(checks)
-    go = all(c.ok for checks in tables for c in checks)
     for session, checks in zip(sessions, tables):           # PX4 drops a fence without home
-        checks.append(_fence_holds_home(session, geometry, origin))
+        checks.append(fence_holds_home(session, geometry, origin))
     go = all(c.ok for checks in tables for c in checks)
     if envelope is not None and go:                        # 2. ... before any is changed
         for i, (session, checks) in enumerate(zip(sessions, tables)):
@@ -346,24 +345,6 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
         session.link.close()
     print("preflight: GO" if go else "preflight: NO-GO")
     return EXIT_COMPLETED if go else EXIT_INCOMPLETE
-
-
-def _fence_holds_home(session, geometry, origin):
-    """PX4 accepts the upload of a fence whose inclusion polygon leaves home out, then does
-    not use it ("Geofence invalid, doesn't contain Home"): a NO-GO before it is uploaded."""
-    import math as _m
-
-    from shapely.geometry import Point
-
-    from missions.preflight import Check
-    home = session.seen.get("HOME_POSITION")
-    if home is None:
-        return Check("fence", False, "no HOME_POSITION to check the fence against")
-    x, y, _ = origin.to_ned(_m.radians(home.latitude * 1e-7), _m.radians(home.longitude * 1e-7), origin.alt_m)
-    inside = geometry.fence.contains(Point(x, y))
-    return Check("fence", inside, "holds home" if inside else
-                 f"home {geometry.fence.exterior.distance(Point(x, y)):.1f} m outside the fence: "
-                 "PX4 would not use it")
 
 
 ORIGINALS = "vehicle-parameters.json"         # the vehicles' own values, saved before a flight

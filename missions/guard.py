@@ -23,7 +23,7 @@ class GuardCounts:
     sent: int = 0
     clamped: int = 0            # moved into the fence region or the band, or slowed to v_max
     refused: int = 0            # not finite: never sent
-    rate_limited: int = 0       # held to v_max * dt from the last one (the plan jumped ahead)
+    rate_limited: int = 0       # held to the guard's largest step from the last one (the plan jumped)
 
 
 class SetpointGuard:

@@ -207,8 +207,7 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
         checks.append(Check("home", False, "no HOME_POSITION"))
     else:
         lat, lon = home.latitude * 1e-7, home.longitude * 1e-7
-        x, y, _ = origin.to_ned(math.radians(lat), math.radians(lon), origin.alt_m)
-        area, here = Polygon(to_plane(area_latlon, origin)), Point(x, y)
+        area, here = Polygon(to_plane(area_latlon, origin)), _home_point(home, origin)
         inside = area.contains(here)
         dist = 0.0 if inside else area.exterior.distance(here)
         checks.append(Check("home", dist <= max_home_distance_m,          # inside, or just beside it
@@ -221,6 +220,27 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
                         ", ".join(f"{n} {v:g}" for n, v in now.items() if v is not None)
                         if None not in now.values() else "PARAM_REQUEST_READ unanswered"))
     return checks
+
+
+def _home_point(home, origin: GeoOrigin) -> Point:
+    """A HOME_POSITION in `origin`'s plane."""
+    x, y, _ = origin.to_ned(math.radians(home.latitude * 1e-7), math.radians(home.longitude * 1e-7),
+                            origin.alt_m)
+    return Point(x, y)
+
+
+def fence_holds_home(session: Session, geometry, origin: GeoOrigin) -> Check:
+    """PX4 accepts the upload of a fence whose inclusion polygon leaves home out, then does
+    not use it ("Geofence invalid, doesn't contain Home"): a NO-GO before it is uploaded.
+    `geometry`: the flight's `Area` (its `fence`)."""
+    home = session.seen.get("HOME_POSITION")
+    if home is None:
+        return Check("fence", False, "no HOME_POSITION to check the fence against")
+    here = _home_point(home, origin)
+    inside = geometry.fence.contains(here)
+    return Check("fence", inside, "holds home" if inside else
+                 f"home {geometry.fence.exterior.distance(here):.1f} m outside the fence: "
+                 "PX4 would not use it")
 
 
 class Envelope:

@@ -209,7 +209,6 @@ class Mission:
         self.system_status = M.MAV_STATE_UNINIT
         self._arm_sent = False                # the mission asked to arm (else an armed vehicle is a pilot's)
         self.target: tuple[float, float] | None = None
-        self.mode_label = "-"
         self.last_heard_s = -math.inf         # any message from the vehicle
         self.last_heartbeat_s = -math.inf     # its autopilot's HEARTBEAT: the link state
         self._outage_end_s = -math.inf        # when the vehicle was heard again after a silence
@@ -342,10 +341,7 @@ class Mission:
             else:                                      # the envelope is on the vehicle, or no flight
                 self._abort(f"fence refused (MISSION_ACK {m.type}): no flight without it")
         if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
-            inserted = self.builder.inserted
-            self.builder.handle(m)
-            if self.builder.inserted > inserted:           # mapped, not only heard
-                self.last_scan_s = now
+            self._map(m, now)
 
     def _handle_scan_link(self, m) -> None:
         """OBSTACLE_DISTANCE from the separate LiDAR connection."""
@@ -368,8 +364,13 @@ class Mission:
             self.scans_stamped_on_arrival += 1
         else:
             return
+        self._map(m, now, scan_time_us=t_us)
+
+    def _map(self, m, now: float, scan_time_us: int | None = None) -> None:
+        """Feed the map builder; a scan it put in the map (not only heard) is the LiDAR's
+        proof of life for the stale-scan guard."""
         inserted = self.builder.inserted
-        self.builder.handle(m, scan_time_us=t_us)
+        self.builder.handle(m, scan_time_us=scan_time_us)
         if self.builder.inserted > inserted:
             self.last_scan_s = now
 
@@ -596,12 +597,11 @@ class Mission:
         worse) while one acts, and it announces it (STATUSTEXT "Failsafe ..." or the cause,
         WARNING or worse); the rule of the module docstring meets it. Anything else is a
         pilot's doing, and the vehicle is theirs from then on (`_pilot_took_over`)."""
+        self.link.closed = False                    # decided now: only a pilot's closes it again
         disarm_handled = self.state in (State.TAKEOFF, State.RECOVER, State.LAND, State.ABORT)
         if not self.armed and disarm_handled:       # (PX4 holds a disarmed vehicle: any mode)
-            self.link.closed = False
             return False
         if self.custom_mode in self._allowed or self.custom_mode is None:
-            self.link.closed = False
             if self.armed:
                 return False
             self._go(State.DONE, "disarmed, not by the mission: it sends the vehicle nothing more")
@@ -609,11 +609,9 @@ class Mission:
         label = mode_label(self.custom_mode)
         failsafe = self._failsafe_now(now)
         if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN) and failsafe:
-            self.link.closed = False
             self._lost_from = self.state            # PX4's offboard-loss failsafe, link back
             self._resume(f"vehicle left OFFBOARD ({label}) during a link outage")
         elif failsafe:
-            self.link.closed = False
             self._autopilot_took_over()
         else:
             self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe")
