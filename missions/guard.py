@@ -1,7 +1,7 @@
 """The setpoint guard every outgoing setpoint passes: finite, inside the fence shrunk by the
 vehicle's braking margin (stopping distance at the speed limit + rotor-tip radius), inside
-the altitude band, speed-limited, and moving at most v_max * dt per tick (the setpoint
-never outruns the speed limit, whatever the plan does). Anything else is clamped or refused, and
+the altitude band, speed-limited, and moving at most 2 v_max dt + 0.3 m per tick (no jump,
+whatever the plan does). Anything else is clamped or refused, and
 counted; a refused setpoint is never sent. The fence may be any polygon, concave corners
 and holes included: containment and the nearest point inside are exact (shapely)."""
 from __future__ import annotations
@@ -15,6 +15,7 @@ from shapely.geometry import Polygon
 from missions.area import contains, inner_or_self, nearest_inside, offset
 
 CLAMP_INSET_M = 0.05            # a clamped target is put this far inside the region's edge
+STEP_SLACK_XY_M, STEP_SLACK_Z_M = 0.3, 0.2   # what a setpoint may move per tick beyond 2 v dt
 
 
 @dataclass
@@ -22,7 +23,7 @@ class GuardCounts:
     sent: int = 0
     clamped: int = 0            # moved into the fence region or the band, or slowed to v_max
     refused: int = 0            # not finite: never sent
-    rate_limited: int = 0       # held to v_max * dt from the last one (the plan jumped ahead)
+    rate_limited: int = 0       # held to the guard's largest step from the last one (the plan jumped)
 
 
 class SetpointGuard:
@@ -40,7 +41,12 @@ class SetpointGuard:
         self.band = band_m
         self.vmax, self.vzmax = max_speed_m_s, max_vertical_m_s
         self.dt = 1.0 / rate_hz
-        self.step_xy, self.step_z = self.vmax * self.dt, self.vzmax * self.dt   # per tick
+        # per tick: two ticks at the speed limit and a little: a plan restarting at the vehicle
+        # may move its carrot back behind the last setpoint without being held (held to
+        # v_max * dt alone, the setpoint chased such plans in straight lines that cut their
+        # corners: trunk contacts in the held-out forest grid; docs/design-notes.md)
+        self.step_xy = 2.0 * self.vmax * self.dt + STEP_SLACK_XY_M
+        self.step_z = 2.0 * self.vzmax * self.dt + STEP_SLACK_Z_M
         self.counts = GuardCounts()
         self._last: np.ndarray | None = None
 
@@ -64,19 +70,20 @@ class SetpointGuard:
         if abs(v[2]) > self.vzmax:
             v[2] = math.copysign(self.vzmax, v[2])
             clamped = True
-        if self._last is not None and self._rate_limit(p):
+        if self._last is not None and self._rate_limit(p, v):
             self.counts.rate_limited += 1
         self._last = p.copy()
         self.counts.sent += 1
         self.counts.clamped += int(clamped)
         return tuple(p.tolist()), tuple(v.tolist())
 
-    def _rate_limit(self, p: np.ndarray) -> bool:
-        """Move p (in place) at most v_max * dt horizontally and v_z * dt vertically from the
+    def _rate_limit(self, p: np.ndarray, v: np.ndarray) -> bool:
+        """Move p (in place) at most `step_xy` horizontally and `step_z` vertically from the
         last setpoint sent. Containment wins when the last one lay outside (after `reset_to`
         outside the region or the band); from inside, the step stays inside: a straight step
         that would cut a concave corner is put on the nearest point inside (still within the
-        limit), or the setpoint holds for this tick."""
+        limit), or the setpoint holds for this tick -- with no velocity, which PX4 would add to
+        its position loop and fly past the held point."""
         last, limited = self._last, False
         step_xy = p[:2] - last[:2]
         dxy = math.hypot(step_xy[0], step_xy[1])
@@ -90,6 +97,7 @@ class SetpointGuard:
                     q = last[:2] + (q - last[:2]) * (self.step_xy / d)
                 if not contains(self.region, q[0], q[1]):
                     q = last[:2]
+                    v[:2] = 0.0
             p[:2] = q
         lo_d, hi_d = self.ground - self.band[1], self.ground - self.band[0]
         dz = p[2] - last[2]

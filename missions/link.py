@@ -113,8 +113,12 @@ class TimeSync:
     `window` samples the one with the shortest round trip is the estimate (the least
     delayed, as NTP does)."""
 
-    def __init__(self, link, period_s: float = 1.0, window: int = 10, max_rtt_s: float = 0.5):
-        self.link, self.period_s, self.max_rtt_s = link, period_s, max_rtt_s
+    def __init__(self, link, component: int | None = None, period_s: float = 1.0, window: int = 10,
+                 max_rtt_s: float = 0.5):
+        """`component`: only that component's answers count (every component of a system
+        answers a TIMESYNC request: PX4 as 1, a companion as its own id); None: any."""
+        self.link, self.component = link, component
+        self.period_s, self.max_rtt_s = period_s, max_rtt_s
         self.samples: list[tuple[float, float]] = []          # (round trip, offset) in s
         self.window = window
         self._next_s = -float("inf")
@@ -134,7 +138,8 @@ class TimeSync:
             self.link.send(mavlink.MAVLink_timesync_message(0, int(now_s * 1e9)))
 
     def handle(self, msg, now_s: float) -> None:
-        if msg.get_type() != "TIMESYNC" or msg.tc1 <= 0:
+        if msg.get_type() != "TIMESYNC" or msg.tc1 <= 0 or \
+                (self.component is not None and msg.get_srcComponent() != self.component):
             return
         sent_s = msg.ts1 / 1e9
         rtt = now_s - sent_s
@@ -186,7 +191,11 @@ class CommandSender:
                 self.link.target_system, 1, pc.command, pc.retries, *pc.params))
 
     def handle(self, msg) -> None:
-        if msg.get_type() == "COMMAND_ACK" and msg.command in self.pending:
+        """A COMMAND_ACK for one of ours: addressed to us, or to nobody (MAVLink 1 has no
+        target) -- another ground station's ACK of the same command is not ours."""
+        if msg.get_type() == "COMMAND_ACK" and msg.command in self.pending and \
+                getattr(msg, "target_system", 0) in (0, GCS_SYSID) and \
+                getattr(msg, "target_component", 0) in (0, GCS_COMPID):
             if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
                 self.pending[msg.command].sent_at = self.link.now_s() + 2.5
                 return

@@ -34,10 +34,12 @@ PX4_MULTIROTORS = {M.MAV_TYPE_QUADROTOR, M.MAV_TYPE_HEXAROTOR, M.MAV_TYPE_OCTORO
 RETRIES, TIMEOUT_S = 4, 1.0                  # MAVSDK's mission/parameter protocol figures
 
 
-def failsafe_parameters(altitude_m: float, band_m: tuple[float, float]) -> dict[str, tuple[float, str]]:
+def failsafe_parameters(altitude_m: float, band_m: tuple[float, float],
+                        v_max_m_s: float = 1.0) -> dict[str, tuple[float, str]]:
     """What the vehicle's own failsafes must do while exploring below the canopy: stay in the
     band. Every loss or breach ends in Hold or Land where the vehicle is; RTL is flown by the
-    mission itself along a planned path, so PX4's straight-line RTL is kept at band height."""
+    mission itself along a planned path, so PX4's straight-line RTL is kept at band height.
+    (With MPC_XY_CRUISE, the speed PX4's Hold repositions fly: all the mission ever sets.)"""
     return {"GF_ACTION": (2, "int32"),              # fence breach: Hold (in the band)
             "GF_MAX_VER_DIST": (band_m[1], "float"),   # altitude limit above home
             "COM_OF_LOSS_T": (1.0, "float"),         # offboard lost after 1 s ...
@@ -48,7 +50,8 @@ def failsafe_parameters(altitude_m: float, band_m: tuple[float, float]) -> dict[
             "COM_LOW_BAT_ACT": (2, "int32"),         # critical battery -> Land
             "MIS_TAKEOFF_ALT": (altitude_m, "float"),
             "RTL_RETURN_ALT": (altitude_m, "float"),
-            "RTL_DESCEND_ALT": (max(2.0, altitude_m), "float")}
+            "RTL_DESCEND_ALT": (max(2.0, altitude_m), "float"),
+            "MPC_XY_CRUISE": (max(3.0, v_max_m_s), "float")}
 
 
 @dataclass
@@ -148,7 +151,7 @@ class Session:
 
 
 def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
-              max_home_distance_m: float = 20.0, min_battery: float = 0.5) -> list[Check]:
+              max_home_distance_m: float = 2.0, min_battery: float = 0.5) -> list[Check]:
     """The go / no-go items for one vehicle (never arms)."""
     checks: list[Check] = []
     hb = session.expect("HEARTBEAT", 3.0, lambda m: m.get_srcComponent() == 1)
@@ -180,6 +183,21 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
     prearm = st is not None and bool(st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
     checks.append(Check("estimator", prearm, "arming checks pass (EKF, sensors)" if prearm else
                         "arming checks not passing (estimator or sensors not ready)"))
+    es = session.seen.get("ESTIMATOR_STATUS") or session.expect(
+        "ESTIMATOR_STATUS", TIMEOUT_S, None, M.MAVLink_command_long_message(
+            ts, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 0, 0, 0, 0, 0, 0))
+    need = (M.ESTIMATOR_ATTITUDE | M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_POS_HORIZ_ABS
+            | M.ESTIMATOR_POS_VERT_ABS)
+    bad = M.ESTIMATOR_GPS_GLITCH | M.ESTIMATOR_ACCEL_ERROR
+    checks.append(Check("EKF flags", es is not None and es.flags & need == need and not es.flags & bad,
+                        "no ESTIMATOR_STATUS" if es is None else
+                        f"flags 0x{es.flags:04x}: attitude, velocity, absolute position "
+                        + ("yes" if es.flags & need == need else "NOT ALL")
+                        + (", GPS glitch or accelerometer error" if es.flags & bad else "")))
+    rc = M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    if st is not None:                                            # what a pilot can do now
+        checks.append(Check("RC", True, "RC receiver healthy" if st.onboard_control_sensors_health & rc
+                            else "no RC: a pilot takes over from a GCS (MANUAL_CONTROL or mode)"))
     battery = None if st is None or st.battery_remaining < 0 else st.battery_remaining / 100.0
     checks.append(Check("battery", battery is not None and battery >= min_battery,
                         "unknown" if battery is None else
@@ -189,25 +207,49 @@ def preflight(session: Session, area_latlon: np.ndarray, origin: GeoOrigin,
         checks.append(Check("home", False, "no HOME_POSITION"))
     else:
         lat, lon = home.latitude * 1e-7, home.longitude * 1e-7
-        x, y, _ = origin.to_ned(math.radians(lat), math.radians(lon), origin.alt_m)
-        area, here = Polygon(to_plane(area_latlon, origin)), Point(x, y)
+        area, here = Polygon(to_plane(area_latlon, origin)), _home_point(home, origin)
         inside = area.contains(here)
         dist = 0.0 if inside else area.exterior.distance(here)
-        checks.append(Check("home", inside and dist <= max_home_distance_m,
+        checks.append(Check("home", dist <= max_home_distance_m,          # inside, or just beside it
                             f"{lat:.6f}, {lon:.6f}: " + ("inside the area" if inside else
-                                                        f"{dist:.0f} m outside the area")))
-    rc_mode = session.get_param("COM_RC_IN_MODE")
-    checks.append(Check("parameters", rc_mode is not None,
-                        "parameters readable" if rc_mode is not None else "PARAM_REQUEST_READ unanswered"))
+                                                        f"{dist:.1f} m outside the area (at most "
+                                                        f"{max_home_distance_m:g} m)")))
+    now = {n: session.get_param(n) for n in ("COM_RC_IN_MODE", "GF_ACTION", "COM_OBL_RC_ACT", "NAV_DLL_ACT",
+                                             "COM_LOW_BAT_ACT", "RTL_RETURN_ALT")}
+    checks.append(Check("parameters", None not in now.values(),
+                        ", ".join(f"{n} {v:g}" for n, v in now.items() if v is not None)
+                        if None not in now.values() else "PARAM_REQUEST_READ unanswered"))
     return checks
+
+
+def _home_point(home, origin: GeoOrigin) -> Point:
+    """A HOME_POSITION in `origin`'s plane."""
+    x, y, _ = origin.to_ned(math.radians(home.latitude * 1e-7), math.radians(home.longitude * 1e-7),
+                            origin.alt_m)
+    return Point(x, y)
+
+
+def fence_holds_home(session: Session, geometry, origin: GeoOrigin) -> Check:
+    """PX4 accepts the upload of a fence whose inclusion polygon leaves home out, then does
+    not use it ("Geofence invalid, doesn't contain Home"): a NO-GO before it is uploaded.
+    `geometry`: the flight's `Area` (its `fence`)."""
+    home = session.seen.get("HOME_POSITION")
+    if home is None:
+        return Check("fence", False, "no HOME_POSITION to check the fence against")
+    here = _home_point(home, origin)
+    inside = geometry.fence.contains(here)
+    return Check("fence", inside, "holds home" if inside else
+                 f"home {geometry.fence.exterior.distance(here):.1f} m outside the fence: "
+                 "PX4 would not use it")
 
 
 class Envelope:
     """The safety envelope on one vehicle: set, verified by readback, and restorable."""
 
-    def __init__(self, session: Session, altitude_m: float, band_m: tuple[float, float]):
+    def __init__(self, session: Session, altitude_m: float, band_m: tuple[float, float],
+                 v_max_m_s: float = 1.0):
         self.session = session
-        self.wanted = failsafe_parameters(altitude_m, band_m)
+        self.wanted = failsafe_parameters(altitude_m, band_m, v_max_m_s)
         self.original: dict[str, float] = {}
 
     def save_originals(self, path: Path, vehicle: int) -> list[Check]:

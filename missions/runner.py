@@ -137,6 +137,8 @@ class MissionConfig:
     battery_critical: float = 0.07          # PX4's BAT_CRIT_THR: below it, it lands where it is
     scan_stale_s: float = 1.0               # no LiDAR scan this long: hold position ...
     scan_lost_s: float = 10.0               # ... and this long: land where it is
+    envelope_on_vehicle: bool = False       # preflight put (and read back) the parameters it
+                                            # would set: it sets none (froshe gs)
 
     @property
     def brake_m(self) -> float:
@@ -176,9 +178,12 @@ class Mission:
         self.scan_link = scan_link            # a companion LiDAR's own connection, if any
         self._boot_offset_s: float | None = None   # our clock - the vehicle's boot clock
         # a companion's scans are stamped in its own clock: TIMESYNC with it and with the
-        # vehicle carries them into the vehicle's boot clock, the poses' (MAVROS does the same)
-        self.vehicle_sync = TimeSync(self.link) if scan_link is not None else None
+        # vehicle carries them into the vehicle's boot clock, the poses' (MAVROS does the same).
+        # A companion is the --scan link, or a component other than the autopilot's (1) that
+        # sends OBSTACLE_DISTANCE over the vehicle link (through a router or PX4's forwarding).
+        self.vehicle_sync = TimeSync(self.link, component=1) if scan_link is not None else None
         self.scan_sync = TimeSync(scan_link) if scan_link is not None else None
+        self.companion_syncs: dict[int, TimeSync] = {}      # vehicle-link companions by component
         self.scans_stamped_on_arrival = 0      # companion scans before both clocks were known
         self.area_latlon = np.asarray(area_latlon, dtype=float)
         self.map_origin = map_origin
@@ -201,9 +206,10 @@ class Mission:
         self.home = None                      # (lat, lon, alt, local z)
         self.origin_seen = self.armable = False
         self.custom_mode, self.armed = None, False
+        self.system_status = M.MAV_STATE_UNINIT
+        self._arm_sent = False                # the mission asked to arm (else an armed vehicle is a pilot's)
         self.target: tuple[float, float] | None = None
         self.onward: tuple = ()               # waypoints after the target, flown through
-        self.mode_label = "-"
         self.last_heard_s = -math.inf         # any message from the vehicle
         self.last_heartbeat_s = -math.inf     # its autopilot's HEARTBEAT: the link state
         self._outage_end_s = -math.inf        # when the vehicle was heard again after a silence
@@ -218,7 +224,7 @@ class Mission:
         self._fence_sent = False
         self._prev_pos = None
         self.battery = None                   # % remaining (SYS_STATUS), None: not reported
-        self.last_scan_s: float | None = None   # when the last OBSTACLE_DISTANCE arrived
+        self.last_scan_s: float | None = None   # when the last scan was put in the map
         self._scan_hold: tuple | None = None     # where it holds while scans are stale
         self.abort_requested = False
         self.abort_why = "operator abort"        # what asked for it (the coordinator says)
@@ -229,7 +235,6 @@ class Mission:
         self.hold_for_start = False           # the operator's start gate (arming waits for it)
         self.status_texts: list[tuple[float, int, str]] = []      # STATUSTEXT heard: (t, severity, text)
         self._allowed: set = set()            # modes the mission's own commands lead to
-        self._unexpected_since: float | None = None
         self._settled: set = set()            # ... narrowed to these once the first is seen
 
     # --- bookkeeping ---------------------------------------------------------------------
@@ -283,13 +288,25 @@ class Mission:
             self._outage_end_s = now
         self.last_heard_s = now
         self.cmd.handle(m)
-        if self.vehicle_sync is not None:
-            self.vehicle_sync.handle(m, now)
+        if t == "TIMESYNC":
+            for sync in (self.vehicle_sync, *self.companion_syncs.values()):
+                if sync is not None:
+                    sync.handle(m, now)
+        elif t == "OBSTACLE_DISTANCE" and m.get_srcComponent() != 1 and self.scan_link is None:
+            compid = m.get_srcComponent()                 # a companion's scan, in its own clock
+            if self.vehicle_sync is None:
+                self.vehicle_sync = TimeSync(self.link, component=1)
+            sync = self.companion_syncs.setdefault(compid, TimeSync(self.link, component=compid))
+            self._companion_scan(m, sync, now)
+            return
         if t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.last_heartbeat_s = now
             self.custom_mode, self.armed = m.custom_mode, bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.system_status = m.system_status          # PX4: CRITICAL while a failsafe acts
             if m.custom_mode in self._settled:
                 self._allowed = set(self._settled)
+            elif self.state in WATCHED and m.custom_mode not in self._allowed:
+                self.link.closed = True            # not ours: nothing more goes out until decided
         elif t == "LOCAL_POSITION_NED":
             offset = self.link.now_s() - m.time_boot_ms / 1000.0      # least-delayed sample wins
             if self._boot_offset_s is None or offset < self._boot_offset_s or \
@@ -325,19 +342,22 @@ class Mission:
             else:                                      # the envelope is on the vehicle, or no flight
                 self._abort(f"fence refused (MISSION_ACK {m.type}): no flight without it")
         if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
-            self.builder.handle(m)
-            if t == "OBSTACLE_DISTANCE":
-                self.last_scan_s = now
+            self._map(m, now)
 
     def _handle_scan_link(self, m) -> None:
-        """OBSTACLE_DISTANCE from the separate LiDAR connection, its time_usec (the companion's
-        clock) carried into the vehicle's boot clock with both TIMESYNC offsets, so it meets
-        the poses from the vehicle link; until both are known, stamped on arrival."""
+        """OBSTACLE_DISTANCE from the separate LiDAR connection."""
         now = self.link.now_s()
         self.scan_sync.handle(m, now)
-        if m.get_type() != "OBSTACLE_DISTANCE" or self.builder is None:
+        if m.get_type() == "OBSTACLE_DISTANCE":
+            self._companion_scan(m, self.scan_sync, now)
+
+    def _companion_scan(self, m, sync: TimeSync, now: float) -> None:
+        """A companion's scan: its time_usec (the companion's clock) carried into the
+        vehicle's boot clock with both TIMESYNC offsets, so it meets the poses; until both
+        are known, stamped on arrival."""
+        if self.builder is None:
             return
-        lidar, vehicle = self.scan_sync.offset_s, self.vehicle_sync.offset_s
+        lidar, vehicle = sync.offset_s, self.vehicle_sync.offset_s
         if lidar is not None and vehicle is not None:
             t_us = int(round((m.time_usec / 1e6 - lidar + vehicle) * 1e6))
         elif self._boot_offset_s is not None:
@@ -345,8 +365,15 @@ class Mission:
             self.scans_stamped_on_arrival += 1
         else:
             return
-        self.builder.handle(m, scan_time_us=t_us)
-        self.last_scan_s = now
+        self._map(m, now, scan_time_us=t_us)
+
+    def _map(self, m, now: float, scan_time_us: int | None = None) -> None:
+        """Feed the map builder; a scan it put in the map (not only heard) is the LiDAR's
+        proof of life for the stale-scan guard."""
+        inserted = self.builder.inserted
+        self.builder.handle(m, scan_time_us=scan_time_us)
+        if self.builder.inserted > inserted:
+            self.last_scan_s = now
 
     # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
@@ -357,9 +384,10 @@ class Mission:
                 self._handle_scan_link(m)
         self.cmd.tick()
         now = self.link.now_s()
-        if self.scan_sync is not None and self.state not in (State.DONE, State.PILOT):
-            self.vehicle_sync.tick(now)
-            self.scan_sync.tick(now)
+        if self.vehicle_sync is not None and self.state not in (State.DONE, State.PILOT):
+            for sync in (self.vehicle_sync, self.scan_sync, *self.companion_syncs.values()):
+                if sync is not None:
+                    sync.tick(now)
         if now >= self._next_heartbeat_s and self.state != State.DONE:
             # the ground station's 1 Hz HEARTBEAT: PX4's data-link check (NAV_DLL_ACT) watches it
             self._next_heartbeat_s = now + 1.0
@@ -376,13 +404,17 @@ class Mission:
             self._lost_from = self.state
             self._go(State.LINK_LOST, f"no heartbeat for {LINK_LOST_S:.0f} s; the vehicle's failsafe flies it")
             return
+        if self.state in WATCHED and self._not_ours(now):
+            return
+        if self.state in (State.WAIT_HEALTH, State.UPLOAD_FENCE, State.ARM) and self.armed and \
+                not self._arm_sent:
+            self._pilot_took_over("armed by someone else before the mission did")
+            return
         if self.abort_requested and self.state not in (State.ABORT, State.DONE, State.LAND):
             if self.state == State.CONNECT:
                 self._go(State.DONE, f"aborted before the vehicle connected ({self.abort_why})")
                 return
             self._abort(self.abort_why)
-        if self.state in WATCHED and self._not_ours(now):
-            return
         handler = getattr(self, f"_s_{self.state.value}")
         handler(now)
 
@@ -414,7 +446,8 @@ class Mission:
     def _configure(self) -> None:
         cfg, send = self.cfg, self.link.send
         ts = self.link.target_system
-        for name, value, ptype in (("MIS_TAKEOFF_ALT", cfg.altitude_m, "float"),  # PX4 raises
+        for name, value, ptype in () if cfg.envelope_on_vehicle else (
+                                   ("MIS_TAKEOFF_ALT", cfg.altitude_m, "float"),  # PX4 raises
                                    ("RTL_RETURN_ALT", cfg.altitude_m, "float"),     # lower ones
                                    ("RTL_DESCEND_ALT", max(2.0, cfg.altitude_m), "float"),
                                    ("MPC_XY_CRUISE", max(3.0, cfg.v_max_m_s), "float"),
@@ -448,6 +481,10 @@ class Mission:
                 self._t_state = self.link.now_s()
 
     def _s_arm(self, now):
+        if any("geofence invalid" in str(text).lower() for t, _, text in self.status_texts
+               if t >= self._t_state - 1.0):            # PX4 took the upload, then dropped it
+            self._abort(f"PX4 does not use the fence ({self.last_warning!r}): no flight without it")
+            return
         if self.hold_for_start:
             return
         r = self.cmd.result(M.MAV_CMD_COMPONENT_ARM_DISARM)
@@ -459,6 +496,7 @@ class Mission:
             self._go(State.TAKEOFF, f"armed, take off to {self.cfg.altitude_m} m")
         elif r is None and M.MAV_CMD_COMPONENT_ARM_DISARM not in self.cmd.pending:
             self.cmd.send(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            self._arm_sent = True
         elif r is not None and r != M.MAV_RESULT_ACCEPTED:
             self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
             if self.in_state_s() > 30.0:
@@ -528,6 +566,11 @@ class Mission:
         if not same(new, old[1:]):
             self._last_plan = -math.inf
 
+    def _setpoint_map(self):
+        """The last setpoint sent, in the map frame (None before the first)."""
+        last = self.guard._last if self.guard is not None else None
+        return None if last is None else (float(last[0]) + self.offset[0], float(last[1]) + self.offset[1])
+
     def _follow(self, now, goal_map, replan_s: float, onward=()) -> None:
         if now - self._last_check >= 0.5:                  # obstacles seen since the last plan?
             self._last_check = now
@@ -555,45 +598,45 @@ class Mission:
     def _expect(self, *modes) -> None:
         """The mission just commanded a mode change: the mode now and `modes` are its own
         (narrowed to `modes` once the vehicle reports the first of them)."""
-        self._allowed = {self.custom_mode, *modes}
+        current = {self.custom_mode} if self.custom_mode in self._allowed or not self._allowed else set()
+        self._allowed = current | set(modes)
         self._settled = set(modes)
 
     def _not_ours(self, now) -> bool:
         """True when the vehicle flies a mode the mission did not command, or was disarmed by
-        someone else. A failsafe announces itself (PX4's STATUSTEXT, WARNING or worse, as it
-        acts): the rule of the module docstring meets it. Anything else is a pilot's doing and
-        the vehicle is theirs from then on (`_pilot_took_over`). While it waits for the
-        announcement (FAILSAFE_TEXT_S at most) the mission sends the vehicle nothing."""
+        someone else. A failsafe says so: PX4's HEARTBEAT reports MAV_STATE_CRITICAL (or
+        worse) while one acts, and it announces it (STATUSTEXT "Failsafe ..." or the cause,
+        WARNING or worse); the rule of the module docstring meets it. Anything else is a
+        pilot's doing, and the vehicle is theirs from then on (`_pilot_took_over`)."""
+        self.link.closed = False                    # decided now: only a pilot's closes it again
         disarm_handled = self.state in (State.TAKEOFF, State.RECOVER, State.LAND, State.ABORT)
         if not self.armed and disarm_handled:       # (PX4 holds a disarmed vehicle: any mode)
-            self._unexpected_since, self.link.closed = None, False
             return False
         if self.custom_mode in self._allowed or self.custom_mode is None:
-            self._unexpected_since, self.link.closed = None, False
             if self.armed:
                 return False
             self._go(State.DONE, "disarmed, not by the mission: it sends the vehicle nothing more")
             return True
         label = mode_label(self.custom_mode)
-        if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN):
+        failsafe = self._failsafe_now(now)
+        if now - self._outage_end_s < 5.0 and self.state in (State.EXPLORE, State.RETURN) and failsafe:
             self._lost_from = self.state            # PX4's offboard-loss failsafe, link back
             self._resume(f"vehicle left OFFBOARD ({label}) during a link outage")
-            return True
-        if self._unexpected_since is None:
-            self._unexpected_since = now
-        if self._failsafe_announced(self._unexpected_since - FAILSAFE_TEXT_S):
-            self._unexpected_since, self.link.closed = None, False
+        elif failsafe:
             self._autopilot_took_over()
-        elif now - self._unexpected_since >= FAILSAFE_TEXT_S:
-            self._unexpected_since = None
-            self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe announced")
         else:
-            self.link.closed = True                  # hold everything until it is clear whose
+            self._pilot_took_over(f"{label}, not commanded by the mission, no failsafe")
         return True
 
-    def _failsafe_announced(self, since_s: float) -> bool:
-        return any(t >= since_s and severity <= M.MAV_SEVERITY_WARNING
-                   for t, severity, _ in self.status_texts[-8:])
+    def _failsafe_now(self, now) -> bool:
+        """PX4 reports a failsafe acting: HEARTBEAT system_status CRITICAL or worse, or a
+        failsafe announced (STATUSTEXT, WARNING or worse) in the last FAILSAFE_TEXT_S."""
+        if self.system_status in (M.MAV_STATE_CRITICAL, M.MAV_STATE_EMERGENCY,
+                                  M.MAV_STATE_FLIGHT_TERMINATION):
+            return True
+        return any(t >= now - FAILSAFE_TEXT_S and severity <= M.MAV_SEVERITY_WARNING and
+                   ("failsafe" in str(text).lower() or "fence" in str(text).lower())
+                   for t, severity, text in self.status_texts[-8:])
 
     def _pilot_took_over(self, why: str) -> None:
         """From now on the vehicle is the pilot's: the mission sends it nothing but the ground
@@ -612,7 +655,12 @@ class Mission:
         """Carry on after the link came back: where the vehicle is now decides how."""
         was = self._lost_from
         self._lost_from = None
-        self._expect()                               # where the vehicle is now is the start
+        if self.armed and self.custom_mode not in self._allowed and \
+                not self._failsafe_now(self.link.now_s()) and not self.abort_requested:
+            self._pilot_took_over(f"{mode_label(self.custom_mode)} chosen while the link was down, "
+                                  "no failsafe")
+            return
+        self._allowed, self._settled = {self.custom_mode}, set()   # where it is now is the start
         if self.abort_requested:
             if self.armed:
                 self._abort(f"{why}; {self.abort_why} pending")
@@ -641,7 +689,8 @@ class Mission:
     def _guards(self, now) -> bool:
         """The mission's own guards while it flies the vehicle: the battery (low: home along
         a planned path inside the band; critical: land where it is) and the LiDAR (scans
-        stale: hold position; lost: land). True when one acted."""
+        stale -- none put in the map, e.g. no pose to place it at: hold position; lost: land).
+        True when one acted."""
         pct = self.battery
         if pct is not None and pct < 100 * self.cfg.battery_critical:
             self._land(f"battery critical ({pct} % < {100 * self.cfg.battery_critical:.0f} %), landing here")
@@ -655,7 +704,7 @@ class Mission:
             return True
         if silent >= self.cfg.scan_stale_s:
             if self._scan_hold is None:
-                self._scan_hold = stopping_point(self.position_map, self.vel_xy, self.cfg.a_max_m_s2)
+                self._scan_hold = self._setpoint_map() or self.position_map   # on its path
                 self.follower.set_path([self._scan_hold], keep_speed=False)
                 self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  no LiDAR scan for {silent:.1f} s: holding")
             if self._tick_setpoint(now):
@@ -702,11 +751,14 @@ class Mission:
     # --- the autopilot's failsafes ---------------------------------------------------------
     def _autopilot_took_over(self) -> None:
         """The vehicle left OFFBOARD on its own: apply the rule of the module docstring."""
+        self._allowed, self._settled = {self.custom_mode}, set()      # the failsafe's mode, known
         mode = mode_label(self.custom_mode)
         cause = f"{mode}" + (f", PX4: {self.last_warning!r}" if self.last_warning else "")
         self.log(f"[vehicle {self.vehicle}] {self.link.now_s():8.2f} s  OPERATOR: the vehicle left "
                  f"OFFBOARD ({cause})")
-        if self.custom_mode == HOLD_MODE:
+        if self.custom_mode == HOLD_MODE and "fence" not in self.last_warning.lower():
+            action, why = "follow", "the autopilot holds it (a failsafe's delay, COM_FAIL_ACT_T)"
+        elif self.custom_mode == HOLD_MODE:
             used = sum(1 for f in self.record.failsafes if f[3] == "recover")
             goal = self._recovery_point()
             if used >= self.cfg.fence_recoveries:

@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 
+import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
@@ -26,7 +27,7 @@ from ground_station.gs import run_gs
 from missions.preflight import failsafe_parameters
 from missions.runner import LAND_MODE as LAND
 from missions.runner import MissionConfig
-from tests.sitl_harness import Run
+from tests.sitl_harness import Relay, Run
 
 
 def _free_port() -> int:
@@ -35,39 +36,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-class Radio:
-    """A UDP relay between one vehicle and the ground station that the test switches off:
-    both directions are dropped while `cut` is set (a radio out of range)."""
+class Radio(Relay):
+    """A relay the test switches off: both directions are dropped while `cut` is set (a
+    radio out of range)."""
 
     def __init__(self, gs_port: int):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.gs, self.vehicle = ("127.0.0.1", gs_port), None
-        self.cut, self._stop = threading.Event(), threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self.cut = threading.Event()
+        super().__init__(gs_port)
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (TimeoutError, OSError):
-                continue
-            if self.cut.is_set():
-                continue
-            if addr == self.gs:
-                if self.vehicle:
-                    self.sock.sendto(data, self.vehicle)
-            else:
-                self.vehicle = addr
-                self.sock.sendto(data, self.gs)
+    def up(self, data: bytes) -> bool:
+        return not self.cut.is_set()
 
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.sock.close()
+    down = up
 
 
 def test_never_connected_is_waiting_and_a_lost_link_is_reported_both_ways(tmp_path):
@@ -232,17 +212,64 @@ def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
         sitl.finish(20)
 
 
-def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
-    """`--scan URL`: the LiDAR's OBSTACLE_DISTANCE on a link of its own, stamped in the
-    companion's clock (here the vehicle's second MAVLink link, whose clock is the simulation's).
-    TIMESYNC with both ends carries each scan into the vehicle's boot clock: the estimated
-    offsets match the true one (simulation clock - ours) and the area is mapped."""
+class CompanionClock(Relay):
+    """A companion computer with its own clock, AHEAD_S ahead of the vehicle's: its scans'
+    time_usec and its TIMESYNC answers (tc1) are rewritten on their way to the ground station.
+    `as_component`: the companion sits on the vehicle's link (behind a router) under that
+    component id -- the autopilot's scans are re-sent as its, and each TIMESYNC answer of the
+    autopilot's is passed on and answered again by the companion; None: a link of its own."""
+    AHEAD_S = 1000.0
+
+    def __init__(self, gs_port: int, as_component: int | None = None):
+        self.parser = M.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.as_component = as_component
+        self.encoder = M.MAVLink(None, srcSystem=1, srcComponent=as_component or 1)
+        super().__init__(gs_port)
+
+    def down(self, data: bytes) -> bool:
+        for m in self.parser.parse_buffer(data) or []:
+            t = m.get_type()
+            if self.as_component is not None and not (t == "OBSTACLE_DISTANCE" or
+                                                      (t == "TIMESYNC" and m.tc1 > 0)):
+                self.sock.sendto(m.get_msgbuf(), self.gs)          # the autopilot's own
+                continue
+            if t == "TIMESYNC" and m.tc1 > 0 and self.as_component is not None:
+                self.sock.sendto(m.get_msgbuf(), self.gs)          # the autopilot answers too
+            if t == "OBSTACLE_DISTANCE":
+                m.time_usec += int(self.AHEAD_S * 1e6)
+            elif t == "TIMESYNC" and m.tc1 > 0:
+                m.tc1 += int(self.AHEAD_S * 1e9)
+            else:
+                continue
+            self.encoder.seq = m.get_seq()
+            self.sock.sendto(m.pack(self.encoder), self.gs)
+        return False
+
+
+@pytest.mark.parametrize("where", ["own link", "vehicle link"])
+def test_companion_scans_are_timed_with_timesync(tmp_path, where):
+    """A companion LiDAR's OBSTACLE_DISTANCE, stamped in the companion's clock -- 1000 s ahead
+    of the vehicle's -- on a link of its own (`--scan URL`), or over the vehicle link under
+    the companion's component id (191). TIMESYNC with both ends carries each scan into the
+    vehicle's boot clock: the estimated offsets match the true ones (simulation clock - ours,
+    + 1000 s for the companion), scans meet their poses (a sign error would drop them all),
+    and the area is mapped."""
     world = generate("grass", 400, seed=0)
     fleet = build_world_fleet(world, 1, state_dir=tmp_path / "st")
     gs_port, scan_port = _free_port(), _free_port()
     ap = fleet.autopilots[0]
-    ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
-    lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", scan_port)), LinkKind.NORMAL, "lidar")
+    if where == "own link":
+        companion = CompanionClock(scan_port)
+        ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", gs_port)), LinkKind.ONBOARD, "api")
+        lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.NORMAL,
+                            "lidar")
+        scan_urls = [f"udpin:127.0.0.1:{scan_port}"]
+    else:
+        companion = CompanionClock(gs_port, as_component=191)
+        lidar = ap.add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", companion.port)), LinkKind.ONBOARD,
+                            "api")
+        scan_urls = []
     lidar.intervals_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 200_000          # the companion's 5 Hz
     lidar.next_due_us[M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = 0
     done = threading.Event()
@@ -260,17 +287,20 @@ def test_companion_scans_on_their_own_link_are_timed_with_timesync(tmp_path):
     try:
         rec = run_gs([f"udpin:127.0.0.1:{gs_port}"], world, "greedy", tmp_path / "gs",
                      MissionConfig(**ENVIRONMENT_LIMITS["grass"]), duration_s=120.0, log=lambda s: None,
-                     map_every_s=1e9, scan_urls=[f"udpin:127.0.0.1:{scan_port}"])
+                     map_every_s=1e9, scan_urls=scan_urls)
         truth = fleet.sim.clock.time_s - time.monotonic()
     finally:
         gs_module.Mission = make
         done.set()
         sim.join(timeout=10)
         fleet.close()
+        companion.close()
     m = seen["missions"][0]
-    lidar_offset, vehicle_offset = m.scan_sync.offset_s, m.vehicle_sync.offset_s
-    assert abs(lidar_offset - truth) < 0.05 and abs(vehicle_offset - truth) < 0.05, (lidar_offset, truth)
-    assert m.scan_sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
+    sync = m.scan_sync if where == "own link" else m.companion_syncs[191]
+    lidar_offset, vehicle_offset = sync.offset_s, m.vehicle_sync.offset_s
+    assert abs(lidar_offset - CompanionClock.AHEAD_S - truth) < 0.05, (lidar_offset, truth)
+    assert abs(vehicle_offset - truth) < 0.05, (vehicle_offset, truth)
+    assert sync.rtt_s < 0.1 and m.scans_stamped_on_arrival <= 5
     assert rec["completed"] and rec["fleet"]["explored_fraction"] >= 0.99
     scans = rec["vehicles"][0]["scans"]
     assert scans["inserted"] > 20 and scans["dropped_stale"] <= 0.05 * scans["inserted"], scans

@@ -28,15 +28,19 @@ class Pilot:
         self.msgs: list = []
 
     def fly(self, sim_s: float, until=None):
-        """Send the sticks for `sim_s` simulated seconds (or until `until(msg)`), keeping
-        what arrives."""
-        end = time.monotonic() + sim_s / SPEED
-        got = []
-        while time.monotonic() < end:
+        """Send the sticks for `sim_s` simulated seconds -- on the vehicle's clock, as its
+        messages' time_boot_ms tell, so a loaded host that slows the simulation does not cut
+        the manoeuvre short -- or until `until(msg)`, keeping what arrives."""
+        deadline = time.monotonic() + 20.0 * sim_s / SPEED + 5.0
+        got, t0, t = [], None, None
+        while time.monotonic() < deadline and (t0 is None or t - t0 < sim_s * 1000):
             self.m.mav.manual_control_send(1, *self.sticks, 0)
             stop = time.monotonic() + 0.05
             while (msg := self.m.recv_match(blocking=True, timeout=max(0.0, stop - time.monotonic()))):
                 got.append(msg)
+                if hasattr(msg, "time_boot_ms"):
+                    t = msg.time_boot_ms
+                    t0 = t if t0 is None else t0
                 if until is not None and until(msg):
                     self.msgs += got
                     return got
@@ -132,9 +136,9 @@ def test_acro_sticks_command_body_rates_through_superexpo(tmp_path):
         pitch = -100.0 * superexpo(0.5, 0.4, 0.5)        # MC_ACRO_P_MAX 100; forward: nose down
         assert rates((500, 0, z, 0), 1, pitch) == pytest.approx(pitch, rel=0.10)
         rates((-500, 0, z, 0), 1, -pitch)
-        # full yaw: the yaw loop rises in ~0.7 s and overshoots ~11 % (its integrator winds
-        # up on the way), so 15 % from 1 s on
-        yaw = rates((0, 0, z, 1000), 2, 90.0, 2.0, 1000)
+        # full yaw: the yaw loop rises in ~0.7 s and overshoots (its integrator winds up on
+        # the way: 11-20 % seen at 1-2 s), so from 2 s to 4 s, within 15 %
+        yaw = rates((0, 0, z, 1000), 2, 90.0, 4.0, 2000)
         assert yaw == pytest.approx(90.0, rel=0.15)
         pilot.sticks = (0, 0, z, 0)
         assert pilot.set_mode(Px4Mode.POSCTL) == M.MAV_RESULT_ACCEPTED

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import tempfile
-import threading
 import time
 import urllib.error
 import urllib.request
@@ -160,7 +157,7 @@ def test_replay_shows_the_recorded_run_and_its_final_map(watched_run, browser, t
         page = _open(browser, run.url())
         page.wait_for_selector("#replaybar:not([hidden])")
         page.wait_for_function("document.getElementById('phase').textContent === 'end of the recorded run'")
-        assert abs(_shown_pct(page) - 100 * rec["fleet"]["explored_fraction"]) <= 0.05
+        assert abs(_shown_pct(page) - 100 * rec["fleet"]["explored_fraction"]) <= 0.05 + 1e-9   # one decimal
         assert _table(page) == ["done"] * 3
         served = page.evaluate("""async () => Array.from(new Uint8Array(await (await fetch(
             '/map.png?t=' + document.getElementById('slider').max)).arrayBuffer()))""")
@@ -358,8 +355,8 @@ def test_a_busy_port_is_a_one_line_error(tmp_path):
 
 def test_alerts_come_from_what_the_ground_station_hears():
     """Vehicles seen only through their MAVLink links: leaving OFFBOARD for POSCTL with no
-    failsafe announced is a pilot (after FAILSAFE_TEXT_S), for LAND right after PX4's warning
-    a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
+    failsafe (HEARTBEAT status ACTIVE, nothing announced) is a pilot, at once; for LAND right
+    after PX4's geofence warning a failsafe; the battery below PX4's 15 %; its own warnings; a lost link, and its return."""
     from froshe_flight.clock import SimClock
     from froshe_flight.frames import GeoOrigin
     from froshe_flight.mavlink.link import LinkKind, MavlinkLink
@@ -367,7 +364,7 @@ def test_alerts_come_from_what_the_ground_station_hears():
     from ground_station.alerts import AlertWatcher
     from ground_station.coordinator import Coordinator
     from missions.link import LockstepLink
-    from missions.runner import FAILSAFE_TEXT_S, LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
+    from missions.runner import LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
     from missions.strategies import make_strategy
 
     clock = SimClock(250)
@@ -403,14 +400,9 @@ def test_alerts_come_from_what_the_ground_station_hears():
         assert hear(heartbeat(6), who=k) == []
         mission.state = State.EXPLORE
         mission._expect(OFFBOARD_MODE)
-    assert hear(heartbeat(3), decide=True) == []         # POSCTL: whose? nothing sent meanwhile
-    assert m.state == State.EXPLORE and m.link.closed
-    for _ in range(4):                                   # FAILSAFE_TEXT_S, both still heard
-        for _ in range(clock.ticks(FAILSAFE_TEXT_S / 4)):
-            clock.advance()
-        news = hear(heartbeat(6), who=1) + hear(heartbeat(3), decide=True)
-    assert news == [(0, "pilot", "pilot has control (POSCTL): the mission sends it nothing "
-                                              "more; its batch goes to the others")]
+    assert hear(heartbeat(3), decide=True) == [          # POSCTL, no failsafe: the pilot's, at once
+        (0, "pilot", "pilot has control (POSCTL): the mission sends it nothing more; its batch goes to the others")]
+    assert m.link.closed
     assert m.state == State.PILOT and m.record.pilot["mode_label"] == "POSCTL"
     assert hear(M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"Geofence violated"), who=1) == \
         [(1, "vehicle", "vehicle says: Geofence violated")]
@@ -434,7 +426,7 @@ def test_alerts_come_from_what_the_ground_station_hears():
     hear(heartbeat(3))
     gs.step(clock.time_s)
     assert [(a.vehicle, a.kind, a.text) for a in watch.check(clock.time_s)] == \
-        [(0, "link", "link back: it rejoins the exploration")]
+        [(0, "link", "link back in POSCTL")]                     # vehicle 0 is the pilot's
     assert len(watch.alerts) == 8
 
 
