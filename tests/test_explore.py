@@ -46,7 +46,8 @@ def test_explore_small_forest_full_stack(tmp_path, n):
     assert (tmp_path / "record.json").is_file() and (tmp_path / "map.png").is_file()
     swarm = rec["strategy_trace"]["swarm_estimator"]          # FroShe: r_s 10 Hz, r_f 1 Hz
     assert swarm["frontier_updates"] >= 10
-    assert swarm["steps"] / swarm["frontier_updates"] == pytest.approx(9, abs=0.5)
+    # 9 steps at r_s between consecutive frontier updates; none after the one that ends it
+    assert swarm["steps"] == 9 * (swarm["frontier_updates"] - 1)
 
 
 def test_same_seed_same_record(tmp_path):
