@@ -46,7 +46,14 @@ async def test_mavsdk_position_control_moves_with_the_stick_and_fails_safe_on_lo
                 await asyncio.sleep(0.05)
             held = unit.vehicle.truth_position_ned()
             await asyncio.sleep(1.0)                              # 2 s sim without input
-            assert await tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH      # NAV_RCL_ACT 2
+            assert await tel.flight_mode() == FlightMode.HOLD     # COM_FAIL_ACT_T: Hold 5 s first
+            lost_at = unit.autopilot.commander.now
+
+            async def returning():
+                return await tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH   # NAV_RCL_ACT 2
+            await _until(returning, 20.0, "return after the failsafe delay")
+            ap_time_s = unit.autopilot.commander.now
+            assert 3.0 < ap_time_s - lost_at < 5.5
             assert abs(held[2] - start[2]) < 0.5
 
 

@@ -93,8 +93,15 @@ def test_battery_off_triggers_the_battery_failsafe(tmp_path):
     fleet, ap, c = _hover(tmp_path, SYS_FAILURE_EN=1, COM_LOW_BAT_ACT=3)
     assert _inject(c, BATTERY, OFF) == M.MAV_RESULT_ACCEPTED
     got = c.run(1.0)
-    assert any(m.get_type() == "STATUSTEXT" and "Emergency battery" in m.text for m in got)
-    assert ap.commander.mode == Px4Mode.AUTO_LAND
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    assert any("Emergency battery" in t for t in texts)
+    # PX4 holds for COM_FAIL_ACT_T (5 s) before the action, and says so
+    assert "Failsafe activated: entering Hold for 5 seconds" in texts
+    assert ap.commander.mode == Px4Mode.AUTO_LOITER and ap.commander.failsafe
+    c.run(3.5)
+    assert ap.commander.mode == Px4Mode.AUTO_LOITER                 # 4.5 s after: still holding
+    c.run(0.7)
+    assert ap.commander.mode == Px4Mode.AUTO_LAND                   # 5.2 s after: landing
 
 
 def test_actuator_test_spins_one_motor_on_the_ground_only(tmp_path):
@@ -182,6 +189,26 @@ def test_data_link_loss_fires_nav_dll_act(tmp_path):
         c.run(1.0)
     assert ap.commander.mode == Px4Mode.AUTO_LOITER                 # heartbeats flowing
     got = c.run(6.0)                                                # silence > COM_DL_LOSS_T
-    assert "Failsafe: ground station connection lost" in \
-        [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    assert "Failsafe: ground station connection lost" in texts
+    assert ap.commander.mode == Px4Mode.AUTO_LOITER                 # COM_FAIL_ACT_T Hold first
+    c.run(5.0)
     assert ap.commander.mode == Px4Mode.AUTO_LAND                   # NAV_DLL_ACT 3: Land
+
+
+def test_failsafe_delay_is_left_by_a_mode_switch_and_can_be_zero(tmp_path):
+    """During the COM_FAIL_ACT_T Hold a user's mode switch takes over (the delayed Land never
+    comes); with COM_FAIL_ACT_T 0 the action is immediate."""
+    fleet, ap, c = _hover(tmp_path, COM_DL_LOSS_T=5)
+    ap.params.set("NAV_DLL_ACT", 3)
+    c.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    c.run(6.0)
+    assert ap.commander.mode == Px4Mode.AUTO_LOITER and ap.commander.failsafe
+    assert c.command(M.MAV_CMD_DO_SET_MODE, 1, 4, 5).result == M.MAV_RESULT_ACCEPTED   # Return, by the user
+    c.run(8.0)
+    assert ap.commander.mode == Px4Mode.AUTO_RTL and not ap.commander.failsafe
+    fleet, ap, c = _hover(tmp_path / "b", COM_DL_LOSS_T=5, COM_FAIL_ACT_T=0.0)
+    ap.params.set("NAV_DLL_ACT", 3)
+    c.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    c.run(6.0)
+    assert ap.commander.mode == Px4Mode.AUTO_LAND

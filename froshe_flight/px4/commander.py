@@ -85,6 +85,9 @@ class Commander:
         self._pending_takeoff: tuple | None = None       # NAV_TAKEOFF accepted while disarmed
         self._gcs_heard_s: float | None = None            # last GCS heartbeat (data link)
         self._gcs_lost = False
+        # COM_FAIL_ACT_T: a failsafe's action waits in Hold; (mode, due time) while it does
+        self._delayed: tuple[Px4Mode, float] | None = None
+        self._start_delay_s = self._configured_delay_s = float(self.params["COM_FAIL_ACT_T"])
 
     # --- helpers ------------------------------------------------------------------------
     @property
@@ -190,6 +193,7 @@ class Commander:
             return TEMPORARILY_REJECTED
         self.fc.disarm()
         self.failsafe = False
+        self._delayed = None
         self.say(INFO, reason)
         if self.mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_TAKEOFF):
             self._enter(Px4Mode.AUTO_LOITER)
@@ -262,6 +266,7 @@ class Commander:
         if self.failsafe:                   # a user's mode change takes over from the failsafe
             self.say(INFO, "Failsafe: user took over")
             self.failsafe = False
+            self._delayed = None
         self._enter(mode)
         return ACCEPTED
 
@@ -353,6 +358,7 @@ class Commander:
         self._land_detector()
         if v.armed:
             self._failsafes()
+            self._failsafe_delay()
         if v.armed:
             v.setpoint = self._setpoint()
 
@@ -487,15 +493,16 @@ class Commander:
             self.say(CRITICAL, "Failsafe: manual control lost")
             action = int(p["NAV_RCL_ACT"])
             if action:
-                self._failsafe_action(_NAV_ACTION.get(action, 1), _OBL_ACTION)
+                self._failsafe_action(_NAV_ACTION.get(action, 1), _OBL_ACTION, delay=True)
         self._manual_lost = lost
         # data link loss: no GCS heartbeat for COM_DL_LOSS_T -> NAV_DLL_ACT (once per loss)
+        # (PX4 ignores it while the user has the vehicle landing)
         if p["NAV_DLL_ACT"] and self._gcs_heard_s is not None and not self._gcs_lost and \
-                not self.data_link_ok():
+                not self.data_link_ok() and self.intended_mode != Px4Mode.AUTO_LAND:
             self._gcs_lost = True
             self.say(CRITICAL, "Failsafe: ground station connection lost")
             self._failsafe_action(_NAV_ACTION.get(int(p["NAV_DLL_ACT"]), 1),
-                                  _OBL_ACTION)
+                                  _OBL_ACTION, delay=True)
         # position loss: dead reckoning beyond EKF2_NOAID_TOUT in a mode that needs it
         if not self.landed and self.mode in _NEEDS_POSITION and \
                 self.fc.ekf.aiding_lost_us > p["EKF2_NOAID_TOUT"]:
@@ -514,11 +521,11 @@ class Commander:
                      ("Low", "Critical", "Emergency")[level - 1] + " battery level!")
             act = int(p["COM_LOW_BAT_ACT"])
             if level >= 2 and act == 2:
-                self._failsafe_action(4, _OBL_ACTION)
+                self._failsafe_action(4, _OBL_ACTION, delay=True)
             elif level == 2 and act == 3:
-                self._failsafe_action(3, _OBL_ACTION)
+                self._failsafe_action(3, _OBL_ACTION, delay=True)
             elif level == 3 and act == 3:
-                self._failsafe_action(4, _OBL_ACTION)
+                self._failsafe_action(4, _OBL_ACTION, delay=True)
 
     def _fence_breach(self) -> str | None:
         pos, h = self._pos(), self.home.ned
@@ -538,8 +545,8 @@ class Commander:
         action = int(p["GF_ACTION"])
         if action == 4:
             self.terminate()
-        elif action >= 2:
-            self._failsafe_action({2: 5, 3: 3, 5: 4}[action], _OBL_ACTION)
+        elif action >= 2:       # PX4: a fence Hold may be left by a mode switch at once, no delay
+            self._failsafe_action({2: 5, 3: 3, 5: 4}[action], _OBL_ACTION, delay=action != 2)
 
     @property
     def intended_mode(self) -> Px4Mode:
@@ -565,7 +572,11 @@ class Commander:
             out.add(mode)
         return out
 
-    def _failsafe_action(self, action: int, table) -> None:
+    def _failsafe_action(self, action: int, table, delay: bool = False) -> None:
+        """Fly the failsafe `action`. `delay`: a failsafe PX4 lets the user take over from
+        (its ActionOptions' Auto takeover: link, RC and battery losses, fence Return/Land)
+        holds for COM_FAIL_ACT_T first, unless already in a failsafe beyond Hold or Hold
+        cannot fly; the offboard-loss and position-loss mode fall-backs act at once."""
         if action == 6:
             self.terminate()
             return
@@ -575,5 +586,32 @@ class Commander:
         mode = table.get(action, Px4Mode.AUTO_LOITER)
         if not self.failsafe:
             self._intended = self.mode
+        beyond_hold = self.failsafe and self.mode != Px4Mode.AUTO_LOITER
+        hold_flies = self.fc.ekf.status.converged
+        if delay and mode != Px4Mode.AUTO_LOITER and self.params["COM_FAIL_ACT_T"] > 0.1 and \
+                not beyond_hold and hold_flies and self._delayed is None:
+            wait = self._start_delay_s
+            self._delayed = (mode, self.now + wait)
+            self.failsafe = True
+            self.say(CRITICAL, f"Failsafe activated: entering Hold for {int(wait + 0.5)} seconds")
+            self._enter(Px4Mode.AUTO_LOITER)
+            return
+        self._delayed = None
         self.failsafe = True
         self._enter(mode)
+
+    def _failsafe_delay(self) -> None:
+        """Run out a COM_FAIL_ACT_T Hold, then fly its action. As PX4's framework, the delay
+        a next failsafe gets shrinks while one runs and grows back at a quarter of the rate
+        (so a toggling condition still reaches its action)."""
+        configured = float(self.params["COM_FAIL_ACT_T"])
+        if configured != self._configured_delay_s:         # PX4 updateParams: refill the pot
+            self._configured_delay_s = self._start_delay_s = configured
+        if self._delayed is None:
+            self._start_delay_s = min(configured, self._start_delay_s + self.dt / 4)
+            return
+        self._start_delay_s = max(0.0, self._start_delay_s - self.dt)
+        mode, due = self._delayed
+        if self.now + 1e-9 >= due:
+            self._delayed = None
+            self._enter(mode)
