@@ -57,7 +57,7 @@ class _WorldSensors:
 
     def gps(self, time_us: int):
         v = self.v
-        fix = self._failed(M.FAILURE_UNIT_SENSOR_GPS, lambda: v.gps.sample(v.dyn, time_us))
+        fix = self._failed(M.FAILURE_UNIT_SENSOR_GPS, lambda: v.gps.sample(time_us))
         if fix is None or not self.failures.failures:
             return fix
         state = self.failures.state(M.FAILURE_UNIT_SENSOR_GPS)
@@ -87,11 +87,10 @@ class Vehicle:
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)]
         s = self.settings
         self.imu = Imu(s["imu"], s["rates_hz"]["imu"], rngs[0])
-        self.gps = Gps(s["gps"], rngs[1])
+        self.gps = Gps(s["gps"], s["rates_hz"]["gps"], clock.dt_us, rngs[1])
         self.baro = Barometer(s["baro"], s["rates_hz"]["baro"], rngs[2])
         self.mag = Magnetometer(s["mag"], rngs[3])
-        self.fc = FlightController(clock, params, Rates.from_settings(clock, s["rates_hz"]),
-                                   tuple(s["mag"]["field_ned_gauss"]))
+        self.fc = FlightController(clock, params, Rates.from_settings(clock, s["rates_hz"]))
         self._sensors = _WorldSensors(self)
         self._outputs_seq = self.fc.outputs_seq
         self._motors = len(self.airframe.rotors)
@@ -112,6 +111,7 @@ class Vehicle:
         self._apply_outputs()                  # e.g. a disarm commanded since the last tick
         self.gps.enabled = not fc.params["SIM_GPS_BLOCK"]      # PX4 SITL's simulated outage
         self.dyn.step()
+        self.gps.measure(self.dyn, self.clock.time_us)
         fc.step(self._sensors)
         self._apply_outputs()
 

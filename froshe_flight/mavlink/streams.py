@@ -194,7 +194,8 @@ def estimator_status(ap):
         f |= M.ESTIMATOR_GPS_GLITCH
     fin = lambda x: x if math.isfinite(x) else 99.0  # noqa: E731
     return M.MAVLink_estimator_status_message(
-        EPOCH_BASE_US + ap.clock.time_us, f, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        EPOCH_BASE_US + ap.clock.time_us, f, st.vel_test_ratio, st.pos_test_ratio,
+        st.hgt_test_ratio, st.mag_test_ratio, 0.0, 0.0,
         fin(st.pos_horiz_std_m), fin(st.pos_vert_std_m))
 
 

@@ -1,14 +1,21 @@
 """Error-state EKF (15 states) estimating attitude, velocity, position and IMU biases.
 
-Structure as PX4 EKF2 (docs: tuning_the_ecl_ekf): the nominal state is integrated on every
-IMU sample (PX4's output predictor), the covariance is propagated at a lower fixed rate and
-GPS position/velocity, barometric height and magnetic heading are fused as they arrive.
+Structure as PX4 EKF2 (ekf.cpp, estimator_interface.cpp, output_predictor.cpp): the filter
+runs on a delayed time horizon, max(EKF2_GPS_DELAY, EKF2_BARO_DELAY, EKF2_MAG_DELAY) behind
+now. IMU samples wait in a buffer until the horizon reaches them; each measurement is stamped
+with its arrival time less its sensor's delay parameter and fused when the horizon passes that
+instant, against the state of that instant. The output predictor brings the filter state to
+now through the buffered IMU samples; the control loops fly on it (`q`, `v`, `p`). Where EKF2
+blends the output state toward the filter with a complementary filter (EKF2_TAU_VEL/POS),
+this output predictor re-integrates the buffer from the corrected filter state after each
+correction: the same prediction without its lag, a few dozen samples per second here.
 Error state: [dtheta (NED), dv, dp, d_gyro_bias, d_accel_bias]; filterpy does the algebra.
 Noise figures are PX4's EKF2_* parameters.
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +25,7 @@ from filterpy.kalman import update as kf_update
 from froshe_flight.frames import (G_M_S2, GeoOrigin, euler_from_quat, quat_from_euler,
                                   quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm,
                                   wrap_pi)
+from froshe_flight.px4.declination import declination_rad
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.topics import BaroSample, GpsFix
 
@@ -37,19 +45,34 @@ class EstimatorStatus:
     vel_std_m_s: float = float("inf")
     rejected_gps: int = 0
     rejected_baro: int = 0
+    # innovation test ratios of the last fusion, innovation^2 / (gate^2 * innovation variance):
+    # above 1 the measurement was rejected (EKF2 estimator_status *_test_ratio)
+    vel_test_ratio: float = 0.0
+    pos_test_ratio: float = 0.0
+    hgt_test_ratio: float = 0.0
+    mag_test_ratio: float = 0.0
 
 
 class Ekf:
-    def __init__(self, params: Params, mag_field_ned: tuple[float, float, float]):
+    def __init__(self, params: Params):
         self.params = params
-        self.declination = math.atan2(mag_field_ned[1], mag_field_ned[0])
+        self.declination_lookup: float | None = None   # from the position, once GPS aids
         self.initialised = False
+        # output predictor: the estimate at the current time, which control flies on
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.v = [0.0, 0.0, 0.0]
         self.p = [0.0, 0.0, 0.0]
+        self.R = quat_to_dcm(self.q)
+        # the filter's state on the delayed horizon
+        self._q = self.q
+        self._v = [0.0, 0.0, 0.0]
+        self._p = [0.0, 0.0, 0.0]
+        self._R = self.R
         self.bg = [0.0, 0.0, 0.0]
         self.ba = [0.0, 0.0, 0.0]
-        self.R = quat_to_dcm(self.q)
+        self._imu: deque[tuple[int, tuple, tuple, float]] = deque()  # (time, dang, dvel, dt)
+        self._obs: deque[tuple[int, str, object]] = deque()          # (sample time, kind, data)
+        self._delayed_us = 0
         self.P = np.diag([0.1 ** 2] * 3 + [0.5 ** 2] * 3 + [0.5 ** 2] * 3
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
         self._x0 = np.zeros(15)
@@ -70,38 +93,75 @@ class Ekf:
         ax, ay, az = accel
         roll = math.atan2(-ay, -az)
         pitch = math.atan2(ax, math.hypot(ay, az))
-        self.q = quat_from_euler(roll, pitch, 0.0)
+        self.q = self._q = quat_from_euler(roll, pitch, 0.0)
         yaw = self._mag_heading(mag)
-        self.q = quat_from_euler(roll, pitch, yaw)
-        self.R = quat_to_dcm(self.q)
+        self.q = self._q = quat_from_euler(roll, pitch, yaw)
+        self.R = self._R = quat_to_dcm(self.q)
         self.initialised = True
 
+    @property
+    def horizon_us(self) -> int:
+        """How far the filter runs behind now: the longest sensor delay (EKF2 sizes its
+        buffers the same way)."""
+        pr = self.params
+        return round(1000 * max(pr["EKF2_GPS_DELAY"], pr["EKF2_BARO_DELAY"], pr["EKF2_MAG_DELAY"]))
+
     def propagate(self, dang, dvel, dt: float, time_us: int) -> None:
-        """Integrate the nominal state over an IMU interval (delta angle, delta velocity, FRD)."""
+        """Take an IMU interval (delta angle, delta velocity, FRD) ending at `time_us`: the
+        output predictor integrates it now, the filter when the delayed horizon reaches it."""
         self._time_us = time_us
+        sample = (time_us, tuple(dang), tuple(dvel), dt)
+        self._imu.append(sample)
+        self.q, self.R = self._integrate(self.q, self.v, self.p, sample, None)
+        self._advance()
+
+    def _advance(self) -> None:
+        """Move the delayed horizon up to now - horizon_us, fusing each measurement at its
+        instant; after a correction the output predictor is brought forward again."""
+        target = self._time_us - self.horizon_us
+        imu, corrected = self._imu, False
+        while True:
+            if self._obs and self._obs[0][0] <= self._delayed_us:
+                corrected |= self._fuse_due()
+            if not imu or imu[0][0] > target:
+                break
+            sample = imu.popleft()
+            self._q, self._R = self._integrate(self._q, self._v, self._p, sample, self._dv_ned)
+            self._dt_sum += sample[3]
+            self._delayed_us = sample[0]
+        if corrected:
+            q, v, p = self._q, list(self._v), list(self._p)
+            R = self._R
+            for sample in imu:
+                q, R = self._integrate(q, v, p, sample, None)
+            self.q, self.R = q, R
+            self.v[:], self.p[:] = v, p           # in place: callers may hold these lists
+
+    def _integrate(self, q, v, p, sample, dv) -> tuple:
+        """One IMU interval of strapdown integration of (q, v, p); v and p change in place,
+        the new (q, R) is returned; `dv` accumulates the NED delta velocity if given."""
+        _, dang, dvel, dt = sample
         bg, ba = self.bg, self.ba
         # body-frame delta rotation, second order in the delta angle (|dtheta| << 1 rad)
         hx, hy, hz = ((dang[0] - bg[0] * dt) * 0.5, (dang[1] - bg[1] * dt) * 0.5,
                       (dang[2] - bg[2] * dt) * 0.5)
         hw = 1.0 - 0.5 * (hx * hx + hy * hy + hz * hz)
-        w, x, y, z = self.q
+        w, x, y, z = q
         w, x, y, z = (w * hw - x * hx - y * hy - z * hz, w * hx + x * hw + y * hz - z * hy,
                       w * hy - x * hz + y * hw + z * hx, w * hz + x * hy - y * hx + z * hw)
         n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        self.q = q = (w * n, x * n, y * n, z * n)
-        R = self.R = quat_to_dcm(q)
+        q = (w * n, x * n, y * n, z * n)
+        R = quat_to_dcm(q)
         fx, fy, fz = dvel[0] - ba[0] * dt, dvel[1] - ba[1] * dt, dvel[2] - ba[2] * dt
         # NED delta velocity of the specific force, and its mean acceleration
         a0 = (R[0][0] * fx + R[0][1] * fy + R[0][2] * fz)
         a1 = (R[1][0] * fx + R[1][1] * fy + R[1][2] * fz)
         a2 = (R[2][0] * fx + R[2][1] * fy + R[2][2] * fz)
-        dv = self._dv_ned
-        dv[0] += a0
-        dv[1] += a1
-        dv[2] += a2
-        self._dt_sum += dt
+        if dv is not None:
+            dv[0] += a0
+            dv[1] += a1
+            dv[2] += a2
         a0, a1, a2 = a0 / dt, a1 / dt, a2 / dt
-        v, p = self.v, self.p
         g2 = a2 + G_M_S2
         p[0] += (v[0] + 0.5 * a0 * dt) * dt
         p[1] += (v[1] + 0.5 * a1 * dt) * dt
@@ -109,14 +169,15 @@ class Ekf:
         v[0] += a0 * dt
         v[1] += a1 * dt
         v[2] += g2 * dt
+        return q, R
 
     def predict_covariance(self) -> None:
-        """Propagate P over the IMU samples integrated since the last call."""
+        """Propagate P over the IMU samples the filter integrated since the last call."""
         T = self._dt_sum
         if T <= 0.0:
             return
         F = self._F
-        mR = -np.array(self.R) * T
+        mR = -np.array(self._R) * T
         F[0:3, 9:12] = mR
         F[3:6, 12:15] = mR
         f = self._dv_ned
@@ -144,53 +205,88 @@ class Ekf:
     # --- fusion -------------------------------------------------------------------------
     def fuse(self, gps: GpsFix | None = None, baro: BaroSample | None = None,
              mag: tuple[float, float, float] | None = None) -> None:
-        """Fuse the measurements that arrived on this tick in one stacked correction.
+        """Queue the measurements that arrived on this tick, each at its arrival time less
+        its sensor's delay (EKF2_*_DELAY), for fusion when the delayed horizon reaches it."""
+        pr, now = self.params, self._time_us
+        obs = self._obs
+        for kind, data, delay in (("gps", gps, "EKF2_GPS_DELAY"), ("baro", baro, "EKF2_BARO_DELAY"),
+                                  ("mag", mag, "EKF2_MAG_DELAY")):
+            if data is not None:
+                t = now - round(1000 * pr[delay])
+                k = len(obs)
+                while k and obs[k - 1][0] > t:     # keep the queue in time order
+                    k -= 1
+                obs.insert(k, (t, kind, data))
+        self._advance()
 
-        Each row is gated on its own innovation (EKF2_*_GATE); rejected rows are counted and
-        left out. Before GPS aiding first starts, a fake-position constraint stops horizontal
-        drift (EKF2 on the ground); a later GPS outage is flown by dead reckoning.
-        """
+    def _fuse_due(self) -> bool:
+        """Fuse the queued measurements whose instant the horizon has reached, in one stacked
+        correction. Each row is gated on its own innovation (EKF2_*_GATE); rejected rows are
+        counted and left out. Before GPS aiding first starts, a fake-position constraint
+        stops horizontal drift (EKF2 on the ground); a later GPS outage is flown by dead
+        reckoning. Returns whether the state was changed."""
+        due = {}
+        obs = self._obs
+        while obs and obs[0][0] <= self._delayed_us:
+            _, kind, data = obs.popleft()
+            due[kind] = data                       # the newest of a kind, if several
+        gps, baro, mag = due.get("gps"), due.get("baro"), due.get("mag")
         pr = self.params
         rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
-        if gps is not None and self._gps_usable(gps):
-            pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
-                                     gps.alt_m)
-            r_h = max(pr["EKF2_GPS_P_NOISE"], gps.eph_m) ** 2
-            r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], gps.epv_m) ** 2
-            r_vel = max(pr["EKF2_GPS_V_NOISE"], gps.sacc_m_s) ** 2
-            for i in range(3):
-                rows.append((pos[i] - self.p[i], 6 + i, 1.0, r_v if i == 2 else r_h, "gps_p"))
-            for i in range(3):
-                rows.append((gps.vel_ned_m_s[i] - self.v[i], 3 + i, 1.0, r_vel, "gps_v"))
+        reset = False
+        if gps is not None:
+            usable, reset = self._gps_usable(gps)
+            if usable:
+                pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
+                                         gps.alt_m)
+                r_h = max(pr["EKF2_GPS_P_NOISE"], gps.eph_m) ** 2
+                r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], gps.epv_m) ** 2
+                r_vel = max(pr["EKF2_GPS_V_NOISE"], gps.sacc_m_s) ** 2
+                for i in range(3):
+                    rows.append((pos[i] - self._p[i], 6 + i, 1.0, r_v if i == 2 else r_h,
+                                 "gps_p" if i < 2 else "gps_h"))
+                for i in range(3):
+                    rows.append((gps.vel_ned_m_s[i] - self._v[i], 3 + i, 1.0, r_vel, "gps_v"))
         if baro is not None:
             if self._baro_ref is None:
-                self._baro_ref = baro.altitude_m + self.p[2]
+                self._baro_ref = baro.altitude_m + self._p[2]
             h = baro.altitude_m - self._baro_ref
-            rows.append((h + self.p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
+            rows.append((h + self._p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
         if mag is not None:
-            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self.q)[2])
+            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self._q)[2])
             rows.append((innov, 2, 1.0, pr["EKF2_HEAD_NOISE"] ** 2, "mag"))
         if self.origin is None and (baro is not None or mag is not None):
-            rows.append((-self.p[0], 6, 1.0, 0.5 ** 2, "fake"))
-            rows.append((-self.p[1], 7, 1.0, 0.5 ** 2, "fake"))
+            rows.append((-self._p[0], 6, 1.0, 0.5 ** 2, "fake"))
+            rows.append((-self._p[1], 7, 1.0, 0.5 ** 2, "fake"))
         if rows:
+            self.predict_covariance()              # P up to this instant first
             self._fuse_rows(rows)
         self._update_health()
+        return bool(rows) or reset
 
-    _GATES = {"gps_p": "EKF2_GPS_P_GATE", "gps_v": "EKF2_GPS_V_GATE", "baro": "EKF2_BARO_GATE"}
+    _GATES = {"gps_p": "EKF2_GPS_P_GATE", "gps_h": "EKF2_GPS_P_GATE", "gps_v": "EKF2_GPS_V_GATE",
+              "baro": "EKF2_BARO_GATE"}
+    _RATIO = {"gps_p": "pos_test_ratio", "gps_v": "vel_test_ratio", "baro": "hgt_test_ratio",
+              "mag": "mag_test_ratio"}         # EKF2 reports the height ratio of the height source
 
     def _fuse_rows(self, rows) -> None:
         P, pr, st = self.P, self.params, self.status
         keep = []
+        ratios: dict[str, float] = {}
         for residual, idx, sign, var, src in rows:
             gate = pr[self._GATES[src]] if src in self._GATES else 5.0
-            if residual * residual > gate * gate * (P[idx, idx] + var) and src != "fake":
+            ratio = residual * residual / (gate * gate * (P[idx, idx] + var))
+            if src in self._RATIO:
+                ratios[src] = max(ratios.get(src, 0.0), ratio)
+            if ratio > 1.0 and src != "fake":
                 if src.startswith("gps"):
                     st.rejected_gps += 1
                 elif src == "baro":
                     st.rejected_baro += 1
                 continue
             keep.append((residual, idx, sign, var))
+        for src, ratio in ratios.items():
+            setattr(st, self._RATIO[src], ratio)
         if not keep:
             return
         H = np.zeros((len(keep), 15))
@@ -206,10 +302,26 @@ class Ekf:
         """How long the filter has dead-reckoned since its last usable GPS fix (0 if aided)."""
         if self.status.gps_fusing or self._last_gps_us is None:
             return 0
-        return self._time_us - self._last_gps_us
+        return self._delayed_us - self._last_gps_us
 
-    def _gps_usable(self, fix: GpsFix) -> bool:
-        """GNSS quality checks and the start/restart of GPS aiding, as EKF2 does."""
+    @property
+    def declination(self) -> float:
+        """Looked up from the position once GPS aids (EKF2_DECL_TYPE bit 0), else the
+        EKF2_MAG_DECL parameter."""
+        if self.declination_lookup is not None and int(self.params["EKF2_DECL_TYPE"]) & 1:
+            return self.declination_lookup
+        return math.radians(self.params["EKF2_MAG_DECL"])
+
+    def _look_up_declination(self, fix: GpsFix) -> None:
+        self.declination_lookup = declination_rad(fix.lat_deg, fix.lon_deg)
+        if int(self.params["EKF2_DECL_TYPE"]) & 3 == 3:     # bit 1: keep it for the next boot
+            self.params.set("EKF2_MAG_DECL", round(math.degrees(self.declination_lookup), 1),
+                            "EKF2 declination lookup")
+
+    def _gps_usable(self, fix: GpsFix) -> tuple[bool, bool]:
+        """GNSS quality checks and the start/restart of GPS aiding, as EKF2 does: (usable,
+        whether the state was reset to the fix). `fix.time_us` is the arrival time; the
+        instant it describes is the delayed horizon now."""
         pr, st = self.params, self.status
         st.gps_checks_ok = (fix.fix_type >= 3 and fix.eph_m <= pr["EKF2_REQ_EPH"]
                             and fix.epv_m <= pr["EKF2_REQ_EPV"]
@@ -217,42 +329,44 @@ class Ekf:
                             and fix.sacc_m_s <= pr["EKF2_REQ_SACC"])
         if not st.gps_checks_ok:
             self._gps_ok_since_us = None
-            return False
+            return False, False
+        t = self._delayed_us
         if self._gps_ok_since_us is None:
-            self._gps_ok_since_us = fix.time_us
-        self._last_gps_us = fix.time_us
+            self._gps_ok_since_us = t
+        self._last_gps_us = t
         if st.gps_fusing:
-            return True
+            return True, False
         if self.origin is None:
-            if (fix.time_us - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
-                return False
+            if (t - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
+                return False, False
             # start aiding: the EKF origin is this fix, the current height estimate is kept
-            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self.p[2])
+            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._p[2])
+            self._look_up_declination(fix)
         # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
         pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
-        self.p[0], self.p[1] = pos[0], pos[1]
-        self.v[:] = list(fix.vel_ned_m_s)
+        self._p[0], self._p[1] = pos[0], pos[1]
+        self._v[:] = list(fix.vel_ned_m_s)
         for i, var in ((6, fix.eph_m ** 2), (7, fix.eph_m ** 2), (3, fix.sacc_m_s ** 2),
                        (4, fix.sacc_m_s ** 2), (5, fix.sacc_m_s ** 2)):
             self.P[i, :] = 0.0
             self.P[:, i] = 0.0
             self.P[i, i] = var
         st.gps_fusing = True
-        return True
+        return True, True
 
     def _inject(self, dx: np.ndarray) -> None:
         """Move the nominal state by the estimated error; the error state returns to zero."""
         dx = dx.tolist()                     # plain floats keep the per-sample loop fast
-        self.q = quat_normalize(quat_mul(quat_from_rotvec(dx[0], dx[1], dx[2]), self.q))
-        self.R = quat_to_dcm(self.q)
+        self._q = quat_normalize(quat_mul(quat_from_rotvec(dx[0], dx[1], dx[2]), self._q))
+        self._R = quat_to_dcm(self._q)
         for i in range(3):
-            self.v[i] += dx[3 + i]
-            self.p[i] += dx[6 + i]
+            self._v[i] += dx[3 + i]
+            self._p[i] += dx[6 + i]
             self.bg[i] += dx[9 + i]
             self.ba[i] += dx[12 + i]
 
     def _mag_heading(self, mag) -> float:
-        roll, pitch, _ = euler_from_quat(self.q)
+        roll, pitch, _ = euler_from_quat(self._q)
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         mx = mag[0] * cp + mag[1] * sr * sp + mag[2] * cr * sp
         my = mag[1] * cr - mag[2] * sr
@@ -261,7 +375,7 @@ class Ekf:
     def _update_health(self) -> None:
         st, P = self.status, self.P
         if st.gps_fusing and self._last_gps_us is not None and \
-                self._time_us - self._last_gps_us > 1_000_000:
+                self._delayed_us - self._last_gps_us > 1_000_000:
             st.gps_fusing = False          # dead reckoning; aiding resumes on the next good fix
             self._gps_ok_since_us = None
             st.gps_checks_ok = False

@@ -41,12 +41,11 @@ class Rates:
 class FlightController:
     """EKF + position / attitude / rate control + allocation for one multirotor."""
 
-    def __init__(self, clock: SimClock, params: Params, rates: Rates,
-                 mag_field_ned_gauss: tuple[float, float, float]):
+    def __init__(self, clock: SimClock, params: Params, rates: Rates):
         self.clock = clock
         self.params = params
         self.rates = rates
-        self.ekf = Ekf(params, mag_field_ned_gauss)
+        self.ekf = Ekf(params)
         r, dt = rates, clock.dt_s
         self.position_control = PositionController(params, dt * r.position_control)
         self.attitude_control = AttitudeController(params)

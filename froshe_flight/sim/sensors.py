@@ -5,13 +5,16 @@ bridge does.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections import deque
 
 import numpy as np
 
 from froshe_flight.frames import quat_to_dcm, rotate_transposed
 from froshe_flight.px4.topics import BaroSample, GpsFix
 from froshe_flight.sim.dynamics import JSBSimDynamics
+from froshe_flight.sim.magnetic_field import WorldMagneticModel
 
 _BLOCK = 4096
 
@@ -52,26 +55,65 @@ class Imu:
 
 
 class Gps:
-    """GNSS receiver: position and velocity with white noise; can be cut for outage tests."""
+    """GNSS receiver: position and velocity with a first-order Gauss-Markov error (as PX4's
+    gz_bridge and sensor_gps_sim add) plus white noise, read `delay_s` after the instant it
+    describes; can be cut for outage tests.
 
-    def __init__(self, cfg: dict, rng: np.random.Generator):
+    The world calls `measure` on every physics tick; a fix is taken `delay_s` before each
+    output instant on the receiver's rate and handed out by `sample` when that instant comes.
+    """
+
+    def __init__(self, cfg: dict, rate_hz: float, tick_us: int, rng: np.random.Generator):
         self.cfg = cfg
         self.rng = rng
         self.enabled = True
+        self.period_us = round(1e6 / rate_hz)
+        self.delay_us = round(cfg["delay_s"] * 1e6 / tick_us) * tick_us
+        dt = self.period_us * 1e-6
+        self._a_pos = math.exp(-dt / cfg["bias_tau_s"]) if cfg["bias_tau_s"] > 0 else 0.0
+        self._a_vel = math.exp(-dt / cfg["vel_bias_tau_s"]) if cfg["vel_bias_tau_s"] > 0 else 0.0
+        self._pos_sigma = (cfg["bias_h_sigma_m"], cfg["bias_h_sigma_m"], cfg["bias_v_sigma_m"])
+        self._vel_sigma = (cfg["vel_bias_sigma_m_s"], cfg["vel_bias_sigma_m_s"],
+                           cfg["vel_bias_sigma_d_m_s"])
+        # the error starts in its stationary distribution: the receiver has been on a while
+        self.pos_bias = [s * w for s, w in zip(self._pos_sigma, rng.standard_normal(3).tolist())]
+        self.vel_bias = [s * w for s, w in zip(self._vel_sigma, rng.standard_normal(3).tolist())]
+        self._pending: deque[tuple[int, GpsFix]] = deque()
 
-    def sample(self, dyn: JSBSimDynamics, time_us: int) -> GpsFix | None:
+    def measure(self, dyn: JSBSimDynamics, time_us: int) -> None:
+        """Take the fix that will be read `delay_s` from now, if one falls due."""
         if not self.enabled:
-            return None
+            self._pending.clear()
+            return
+        if (time_us + self.delay_us) % self.period_us == 0:
+            self._pending.append((time_us + self.delay_us, self._fix(dyn, time_us)))
+
+    def sample(self, time_us: int) -> GpsFix | None:
+        """The newest fix the receiver has output by `time_us` (stamped with that time)."""
+        fix = None
+        pending = self._pending
+        while pending and pending[0][0] <= time_us:
+            fix = pending.popleft()[1]
+        return None if fix is None else dataclasses.replace(fix, time_us=time_us)
+
+    def _fix(self, dyn: JSBSimDynamics, time_us: int) -> GpsFix:
         c = self.cfg
         lat, lon, alt = dyn.geodetic_rad()
         vn, ve, vd = dyn.velocity_ned_m_s()
-        dn, de, dd, nvn, nve, nvd = self.rng.standard_normal(6).tolist()
+        n = self.rng.standard_normal(12).tolist()
+        pb, vb, ap, av = self.pos_bias, self.vel_bias, self._a_pos, self._a_vel
+        kp, kv = math.sqrt(1.0 - ap * ap), math.sqrt(1.0 - av * av)
+        for i in range(3):
+            pb[i] = ap * pb[i] + kp * self._pos_sigma[i] * n[6 + i]
+            vb[i] = av * vb[i] + kv * self._vel_sigma[i] * n[9 + i]
         r_earth = 6378137.0
-        lat_deg = math.degrees(lat + dn * c["position_noise_h_m"] / r_earth)
-        lon_deg = math.degrees(lon + de * c["position_noise_h_m"] / (r_earth * math.cos(lat)))
+        dn = pb[0] + n[0] * c["position_noise_h_m"]
+        de = pb[1] + n[1] * c["position_noise_h_m"]
+        dd = pb[2] + n[2] * c["position_noise_v_m"]
         sv = c["velocity_noise_m_s"]
-        return GpsFix(time_us, lat_deg, lon_deg, alt - dd * c["position_noise_v_m"],
-                      (vn + sv * nvn, ve + sv * nve, vd + sv * nvd),
+        return GpsFix(time_us, math.degrees(lat + dn / r_earth),
+                      math.degrees(lon + de / (r_earth * math.cos(lat))), alt - dd,
+                      (vn + vb[0] + sv * n[3], ve + vb[1] + sv * n[4], vd + vb[2] + sv * n[5]),
                       c["eph_m"], c["epv_m"], max(sv, 0.1), int(c["fix_type"]),
                       int(c["satellites"]))
 
@@ -101,14 +143,20 @@ class Barometer:
 
 
 class Magnetometer:
+    """The World Magnetic Model's field at the vehicle's position, in body axes, with noise."""
+
     def __init__(self, cfg: dict, rng: np.random.Generator):
         self.noise = cfg["noise_gauss"]
-        self.field_ned = tuple(cfg["field_ned_gauss"])
+        self.model = WorldMagneticModel(cfg["wmm_decimal_year"])
         self.rng = rng
+
+    def field_ned(self, dyn: JSBSimDynamics) -> tuple[float, float, float]:
+        lat, lon, alt = dyn.geodetic_rad()
+        return self.model.field_ned_gauss(math.degrees(lat), math.degrees(lon), alt)
 
     def sample(self, dyn: JSBSimDynamics) -> tuple[float, float, float]:
         """Earth field in body FRD, gauss."""
-        b = rotate_transposed(quat_to_dcm(dyn.quaternion()), self.field_ned)
+        b = rotate_transposed(quat_to_dcm(dyn.quaternion()), self.field_ned(dyn))
         n = self.rng.standard_normal(3).tolist()
         s = self.noise
         return (b[0] + s * n[0], b[1] + s * n[1], b[2] + s * n[2])
