@@ -313,8 +313,17 @@ class Ekf:
         return math.radians(self.params["EKF2_MAG_DECL"])
 
     def _look_up_declination(self, fix: GpsFix) -> None:
+        """Declination from the fix's position (EKF2 updateWmm). The heading came from the
+        magnetometer with the declination used so far: on the first lookup, or a change of
+        more than 1 degree, it is reset by the change, as EKF2 requests a mag yaw reset."""
+        before = self.declination
+        first = self.declination_lookup is None
         self.declination_lookup = declination_rad(fix.lat_deg, fix.lon_deg)
-        if int(self.params["EKF2_DECL_TYPE"]) & 3 == 3:     # bit 1: keep it for the next boot
+        change = self.declination - before
+        if change and (first or abs(change) > math.radians(1.0)):
+            self._q = quat_normalize(quat_mul(quat_from_rotvec(0.0, 0.0, change), self._q))
+            self._R = quat_to_dcm(self._q)
+        if first and int(self.params["EKF2_DECL_TYPE"]) & 3 == 3:   # bit 1: keep for next boot
             self.params.set("EKF2_MAG_DECL", round(math.degrees(self.declination_lookup), 1),
                             "EKF2 declination lookup")
 
@@ -334,14 +343,14 @@ class Ekf:
         if self._gps_ok_since_us is None:
             self._gps_ok_since_us = t
         self._last_gps_us = t
+        if self.origin is None and (t - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
+            return False, False
+        self._look_up_declination(fix)
         if st.gps_fusing:
             return True, False
         if self.origin is None:
-            if (t - self._gps_ok_since_us) * 1e-6 < pr["EKF2_REQ_GPS_H"]:
-                return False, False
             # start aiding: the EKF origin is this fix, the current height estimate is kept
             self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._p[2])
-            self._look_up_declination(fix)
         # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
         pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
         self._p[0], self._p[1] = pos[0], pos[1]
