@@ -68,3 +68,5 @@ def test_stream_contents_describe_the_hover(hovering_counts):
     assert last["SYSTEM_TIME"].time_boot_ms == pytest.approx(fleet.clock.time_us / 1000, abs=1100)
     assert last["TIMESYNC"].tc1 == 0 and last["TIMESYNC"].ts1 > 0
     assert 0 < last["VIBRATION"].vibration_z < 1.0
+    est = last["ESTIMATOR_STATUS"]        # EKF2's innovation test ratios, inside their gates
+    assert 0 < est.pos_horiz_ratio < 1 and 0 < est.vel_ratio < 1 and 0 < est.pos_vert_ratio < 1
