@@ -189,7 +189,7 @@ class SitlVehicle:
         self._lidar_div = 0
 
     def attach_lidar(self, lidar, world_origin: GeoOrigin) -> None:
-        """Scan `lidar` from the truth pose in `world_origin`'s frame at its own rate."""
+        """Scan `lidar` from the truth pose and attitude in `world_origin`'s frame at its own rate."""
         self.lidar = lidar
         self.world_origin = world_origin
         self._lidar_div = self.vehicle.clock.divider(lidar.cfg.rate_hz, "lidar rate")
@@ -207,6 +207,6 @@ class SitlVehicle:
             links = ap.scan_links()
             if links:                                  # nobody wants this scan: not taken
                 n, e, d = self.truth_position_world()
-                yaw = self.vehicle.dyn.euler_rad()[2]
-                ap.publish_scan(self.lidar.scan(n, e, -d, yaw), self.lidar.cfg, links)
+                roll, pitch, yaw = self.vehicle.dyn.euler_rad()
+                ap.publish_scan(self.lidar.scan(n, e, -d, yaw, roll=roll, pitch=pitch), self.lidar.cfg, links)
         ap.publish()

@@ -1,6 +1,12 @@
 """Occupancy grid built only from MAVLink: OBSTACLE_DISTANCE scans placed at the vehicle pose
 (LOCAL_POSITION_NED + ATTITUDE, interpolated to the scan's timestamp).
 
+The LiDAR is a 2-D scanner fixed to the body, so its beams tilt with the vehicle: each beam's
+elevation comes from the attitude at the scan time, a return whose point lies on the ground
+(within GROUND_TOL_M of the home's level) is ground, not a trunk, and every beam is placed in
+the map by its horizontal projection (as PX4's collision prevention scales a tilted range
+sensor's reading by the cosine of its pitch).
+
 Log-odds per cell; frames are the vehicle's local NED (x north, y east). Maps of several
 vehicles merge by summing log-odds (order-independent) and travel as compact deltas.
 """
@@ -12,13 +18,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from froshe_flight.mavlink.obstacle_distance import ranges_from_messages
+from froshe_flight.mavlink.obstacle_distance import beam_geometry, ranges_from_messages
 from missions.area import Area, cells_inside, cells_within
 
 L_FREE, L_OCC = -0.4, 0.85          # log-odds increments of a free / occupied observation
 L_MIN, L_MAX = -2.0, 3.5
 FREE_BELOW, OCC_ABOVE = -0.2, 0.5   # classification thresholds
 QUANT = 20.0                        # delta quantisation: log-odds * 20 in int8
+# A return whose point is less than this above the ground plane is the ground. Its height is
+# h + r sin(elevation): the EKF's height error (~0.1 m), the attitude's (0.5 deg at 10 m:
+# 0.09 m) and the range noise (0.02 m) stay well inside it; a trunk's lowest 0.3 m is lost
+# to it, and the same trunk is hit higher up by the beams nearer the level.
+GROUND_TOL_M = 0.3
 
 
 @dataclass(frozen=True)
@@ -133,8 +144,11 @@ class OccupancyGrid(GridGeometry):
 
     # --- updates ------------------------------------------------------------------------
     def insert_scan(self, x: float, y: float, yaw: float, angles_body: np.ndarray,
-                    ranges: np.ndarray, max_range_m: float) -> None:
+                    ranges: np.ndarray, max_range_m: float, free_m: np.ndarray | None = None) -> None:
         """Carve free space along each beam and mark its end cell occupied (if it hit).
+
+        Beams are horizontal here: `ranges` (inf: no obstacle) and `free_m` (the length known
+        free; by default to the hit less half a cell, or `max_range_m`) are along the ground.
 
         Works in cell units inside the window the scan can reach, so its cost does not grow
         with the map; beams are sampled every 0.7 cell (360 beams overlap heavily near the
@@ -152,7 +166,9 @@ class OccupancyGrid(GridGeometry):
         a = (yaw + np.asarray(angles_body)).astype(f32)
         ca, sa = np.cos(a), np.sin(a)
         hit = np.isfinite(ranges)
-        free_len = (np.where(hit, ranges - 0.5 * res, max_range_m) / res).astype(f32)
+        if free_m is None:
+            free_m = np.where(hit, ranges - 0.5 * res, max_range_m)
+        free_len = (np.asarray(free_m) / res).astype(f32)
         t = np.arange(0.0, max_range_m / res, 0.7, dtype=f32)
         # every sample of every beam (t < reach cells), kept where the beam is still free;
         # a window not cut by the map's edge holds them all, so no bounds test is needed
@@ -206,8 +222,8 @@ class PoseHistory:
         self.stale_us = int(stale_s * 1e6)
         self.pos_t: list[int] = []
         self.pos: list[tuple[float, float, float]] = []
-        self.yaw_t: list[int] = []
-        self.yaw: list[float] = []
+        self.att_t: list[int] = []
+        self.att: list[tuple[float, float, float]] = []
 
     def _trim(self, ts, vals) -> None:
         cut = bisect.bisect_left(ts, ts[-1] - self.horizon_us)
@@ -218,10 +234,10 @@ class PoseHistory:
         self.pos.append((x, y, z))
         self._trim(self.pos_t, self.pos)
 
-    def add_yaw(self, t_us: int, yaw: float) -> None:
-        self.yaw_t.append(t_us)
-        self.yaw.append(yaw)
-        self._trim(self.yaw_t, self.yaw)
+    def add_attitude(self, t_us: int, roll: float, pitch: float, yaw: float) -> None:
+        self.att_t.append(t_us)
+        self.att.append((roll, pitch, yaw))
+        self._trim(self.att_t, self.att)
 
     def _interp(self, ts, vals, t_us, angle=False):
         if not ts:
@@ -238,16 +254,39 @@ class PoseHistory:
         w = (t_us - t0) / (t1 - t0)
         v0, v1 = vals[k - 1], vals[k]
         if angle:
-            return v0 + w * ((v1 - v0 + math.pi) % (2 * math.pi) - math.pi)
+            return tuple(a + w * ((b - a + math.pi) % (2 * math.pi) - math.pi) for a, b in zip(v0, v1))
         return tuple(a + w * (b - a) for a, b in zip(v0, v1))
 
     def pose_at(self, t_us: int):
-        """(x, y, z, yaw) at t_us, or None when the pose there is stale/unknown."""
+        """(x, y, z, roll, pitch, yaw) at t_us, or None when the pose there is stale/unknown."""
         p = self._interp(self.pos_t, self.pos, t_us)
-        y = self._interp(self.yaw_t, self.yaw, t_us, angle=True)
-        if p is None or y is None:
+        a = self._interp(self.att_t, self.att, t_us, angle=True)
+        if p is None or a is None:
             return None
-        return (*p, y)
+        return (*p, *a)
+
+
+def project_scan(angles_body, ranges, max_range_m: float, roll: float, pitch: float,
+                 height_m: float, free_top_m: float, res: float):
+    """A body-fixed 2-D scan taken at (roll, pitch) and `height_m` above the ground, laid
+    on the ground: (bearing of each beam from the heading, horizontal range of its obstacle
+    hit or inf, horizontal length it saw free, ground-return mask).
+
+    A return lower than GROUND_TOL_M is the ground: the beam saw free space all the way down
+    to it and marks nothing. Obstacles stand on the ground (trunks, walls), so a beam crossing
+    a column at any height up to `free_top_m` (the highest the vehicle may fly) proves that
+    column free; above it the beam may have passed over something the vehicle would meet."""
+    bm = beam_geometry(np.asarray(angles_body, dtype=float), roll, pitch, 0.0)
+    hit = np.isfinite(ranges)
+    along = np.where(hit, ranges, max_range_m)                  # how far the beam went
+    ground = hit & (height_m + along * bm.s < GROUND_TOL_M)
+    obstacle = hit & ~ground
+    with np.errstate(divide="ignore"):
+        below_top = np.where(bm.s > 0, (free_top_m - height_m) / np.where(bm.s > 0, bm.s, 1.0), np.inf)
+    hit_h = np.where(obstacle, along * bm.c, np.inf)
+    free_h = np.minimum(np.minimum(along, below_top) * bm.c,
+                        np.where(obstacle, hit_h - 0.5 * res, np.inf))
+    return bm.rel, hit_h, free_h, ground
 
 
 class MapBuilder:
@@ -269,6 +308,7 @@ class MapBuilder:
         self._parts: list = []
         self._complete: list[tuple[int, list]] = []
         self.inserted = self.dropped_band = self.dropped_stale = 0
+        self.ground_returns = 0                  # beams of inserted scans that met the ground
 
     def handle(self, msg, scan_time_us: int | None = None) -> None:
         """Feed one message. `scan_time_us` restamps an OBSTACLE_DISTANCE part in the vehicle's
@@ -277,7 +317,7 @@ class MapBuilder:
         if t == "LOCAL_POSITION_NED":
             self.poses.add_position(msg.time_boot_ms * 1000, msg.x, msg.y, msg.z)
         elif t == "ATTITUDE":
-            self.poses.add_yaw(msg.time_boot_ms * 1000, msg.yaw)
+            self.poses.add_attitude(msg.time_boot_ms * 1000, msg.roll, msg.pitch, msg.yaw)
         elif t == "OBSTACLE_DISTANCE":
             if self._parts and msg.time_usec != self._parts[0].time_usec:
                 self._close_scan()                   # parts of one scan share its stamp
@@ -298,7 +338,7 @@ class MapBuilder:
 
     def _insert_ready(self) -> None:
         p = self.poses
-        newest = min(p.pos_t[-1] if p.pos_t else -1, p.yaw_t[-1] if p.yaw_t else -1)
+        newest = min(p.pos_t[-1] if p.pos_t else -1, p.att_t[-1] if p.att_t else -1)
         latest_scan = self._complete[-1][0] if self._complete else -1
         while self._complete:
             t_us, parts = self._complete[0]
@@ -312,14 +352,18 @@ class MapBuilder:
         if pose is None:
             self.dropped_stale += 1
             return
-        x, y, z, yaw = pose
+        x, y, z, roll, pitch, yaw = pose
         height = self.ground_down_m - z
         if not self.band[0] <= height <= self.band[1]:
             self.dropped_band += 1
             return
         angles, ranges, max_range = ranges_from_messages(parts)
-        self.grid.insert_scan(x + self.offset[0], y + self.offset[1], yaw, angles, ranges, max_range)
+        bearing, hit_h, free_h, ground = project_scan(angles, ranges, max_range, roll, pitch, height,
+                                                      self.band[1], self.grid.res)
+        self.grid.insert_scan(x + self.offset[0], y + self.offset[1], yaw, bearing, hit_h, max_range,
+                              free_m=free_h)
         self.inserted += 1
+        self.ground_returns += int(np.count_nonzero(ground))
 
 
 def truth_reachable_free(grid: OccupancyGrid, trees: np.ndarray, start_xy,

@@ -868,5 +868,6 @@ class Mission:
         self.record.setpoints = dataclasses.asdict(g) if g else {}
         if self.builder:
             self.record.scans = {"inserted": self.builder.inserted, "dropped_band": self.builder.dropped_band,
-                                 "dropped_stale": self.builder.dropped_stale}
+                                 "dropped_stale": self.builder.dropped_stale,
+                                 "ground_returns": self.builder.ground_returns}
         return self.record

@@ -84,10 +84,11 @@ def test_pose_history_interpolates_and_refuses_stale():
     h = PoseHistory(stale_s=0.15)
     h.add_position(1_000_000, 0.0, 0.0, -2.0)
     h.add_position(1_100_000, 1.0, 0.0, -2.0)
-    h.add_yaw(1_000_000, math.pi - 0.1)
-    h.add_yaw(1_100_000, -math.pi + 0.1)                      # wraps through +-pi
-    x, y, z, yaw = h.pose_at(1_050_000)
+    h.add_attitude(1_000_000, 0.1, -0.2, math.pi - 0.1)
+    h.add_attitude(1_100_000, 0.3, -0.1, -math.pi + 0.1)      # yaw wraps through +-pi
+    x, y, z, roll, pitch, yaw = h.pose_at(1_050_000)
     assert x == pytest.approx(0.5) and abs(abs(yaw) - math.pi) < 1e-9
+    assert (roll, pitch) == pytest.approx((0.2, -0.15))
     assert h.pose_at(2_000_000) is None
 
 

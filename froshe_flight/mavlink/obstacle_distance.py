@@ -2,9 +2,14 @@
 
 Several messages of 72 beams each, told apart by angle_offset; uint16 centimetres with
 max_distance + 1 meaning "no return", as PX4's companion-LiDAR drivers send them. Shared by
-the emulated autopilot (encode) and the mission side (decode), which sees only MAVLink.
+the emulated autopilot (encode) and the mission side (decode), which sees only MAVLink; so is
+the geometry of a body-fixed scan's beams at an attitude (the simulated LiDAR casts them, the
+map places them).
 """
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 from froshe_flight.mavlink.dialect import mavlink
@@ -42,3 +47,31 @@ def ranges_from_messages(msgs) -> tuple[np.ndarray, np.ndarray, float]:
     if not angles:
         return np.array([]), np.array([]), max_range
     return np.concatenate(angles), np.concatenate(ranges), max_range
+
+
+@dataclass(frozen=True)
+class Beams:
+    """The beams of one scan in the world: bearing from the heading (`rel`, increasing with
+    the beam index while |roll|, |pitch| < 90 deg), horizontal unit directions (ux north,
+    uy east), horizontal share c = cos(elevation) and vertical share s = sin(elevation), up."""
+    rel: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    c: np.ndarray
+    s: np.ndarray
+
+
+def beam_geometry(angles_body: np.ndarray, roll: float, pitch: float, yaw: float) -> Beams:
+    """Each body beam (cos a, sin a, 0) turned by the attitude R = Rz(yaw) Ry(pitch) Rx(roll).
+
+    The tilt's azimuth shift is taken as an offset to a (atan2 of the cross and dot products),
+    so a level body gives back yaw + a and c = 1 exactly: level ranges do not change."""
+    ca, sa = np.cos(angles_body), np.sin(angles_body)
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    tx = cp * ca + sp * sr * sa                    # Ry(pitch) Rx(roll) (ca, sa, 0)
+    ty = cr * sa
+    tz = -sp * ca + cp * sr * sa                   # down positive
+    shift = np.arctan2(ca * ty - sa * tx, ca * tx + sa * ty)
+    rel = angles_body + shift
+    psi = yaw + rel
+    return Beams(rel, np.cos(psi), np.sin(psi), np.sqrt(1.0 - np.minimum(tz * tz, 1.0)), -tz)

@@ -1,7 +1,11 @@
-"""360-degree horizontal LiDAR: exact ray-circle (trunks) and ray-segment (obstacle) hits.
+"""2-D LiDAR fixed to the body: 360 beams in the body's x-y plane, tilting with the vehicle.
 
 Beams sweep clockwise from the nose in the body frame (FRD), as OBSTACLE_DISTANCE's
-MAV_FRAME_BODY_FRD angles do. Rays that hit nothing within range return +inf ("no return").
+MAV_FRAME_BODY_FRD angles do, and each reports its range along the beam. The scan plane
+follows the full attitude, so a beam pitched down meets the ground (the world's z = 0 plane)
+at h / sin(depression) and one pitched up can pass over a trunk: hits are exact 3-D ray
+tests against the ground, vertical trunk cylinders and obstacle prisms, both
+`world.tree_height_m` tall. Rays that hit nothing within range return +inf ("no return").
 """
 from __future__ import annotations
 
@@ -9,10 +13,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from shapely.geometry import Polygon
 
 from froshe_flight.sim.world import World
 
-from froshe_flight.mavlink.obstacle_distance import OBSTACLE_DISTANCE_BEAMS
+from froshe_flight.mavlink.obstacle_distance import OBSTACLE_DISTANCE_BEAMS, Beams, beam_geometry
 
 
 @dataclass(frozen=True)
@@ -39,36 +45,43 @@ class Lidar:
             segs.extend(zip(poly, np.roll(poly, -1, axis=0)))
         self._seg_a = np.array([s[0] for s in segs]).reshape(-1, 2)
         self._seg_b = np.array([s[1] for s in segs]).reshape(-1, 2)
+        self._prisms = shapely.union_all([Polygon(p) for p in world.obstacles]) if world.obstacles else None
 
-    def scan(self, x: float, y: float, z_up: float, yaw: float, noise: bool = True) -> np.ndarray:
-        """Ranges (m) per beam from the sensor at (x north, y east, z_up above ground)."""
-        cfg = self.cfg
-        world_angles = yaw + self.angles_rad
-        dx, dy = np.cos(world_angles), np.sin(world_angles)
+    def scan(self, x: float, y: float, z_up: float, yaw: float, noise: bool = True,
+             roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+        """Ranges (m) along each beam from the sensor at (x north, y east, z_up above the
+        ground) with the body's attitude (roll, pitch, yaw)."""
+        cfg, top = self.cfg, self.world.tree_height_m
+        bm = beam_geometry(self.angles_rad, roll, pitch, yaw)
         ranges = np.full(cfg.beams, np.inf)
-        if self._tree_index is not None and z_up <= self.world.tree_height_m:
+        # the interval of range along each beam inside the slab 0 <= z <= top
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo = np.where(bm.s < 0, (z_up - top) / -bm.s, -np.inf)
+            hi = np.where(bm.s > 0, (top - z_up) / bm.s, np.inf)
+        if not 0.0 <= z_up <= top:                          # level beams never enter the slab
+            lo[bm.s == 0] = np.inf
+        down = bm.s < 0
+        ranges[down] = z_up / -bm.s[down]                   # the ground plane
+        if self._tree_index is not None:
             near = self._tree_index.query_ball_point((x, y), cfg.range_m + TREE_RADIUS_MAX)
             if near:
                 t = self.world.trees[near]
                 ox, oy = t[:, 0] - x, t[:, 1] - y                      # centre rel. sensor
-                beam, tree = self._tree_beams(ox, oy, t[:, 2], yaw)
-                b = dx[beam] * ox[tree] + dy[beam] * oy[tree]
+                beam, tree = self._tree_beams(ox, oy, t[:, 2], yaw, bm.rel, roll, pitch)
+                b = bm.ux[beam] * ox[tree] + bm.uy[beam] * oy[tree]    # horizontal, along the beam
                 c = (ox * ox + oy * oy - t[:, 2] ** 2)[tree]
                 disc = b * b - c
                 hit = (disc >= 0) & (b > 0)
-                with np.errstate(invalid="ignore"):
-                    d = np.where(hit, b - np.sqrt(np.where(hit, disc, 0.0)), np.inf)
+                root = np.sqrt(np.where(hit, disc, 0.0))
+                cb = bm.c[beam]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    enter = np.maximum((b - root) / cb, lo[beam])      # slant range in the side and slab
+                    leave = np.minimum((b + root) / cb, hi[beam])
+                d = np.where(hit & (enter <= leave) & (leave >= 0), enter, np.inf)
                 d[d < 0] = 0.0                                          # sensor inside a trunk
                 np.minimum.at(ranges, beam, d)
-        if len(self._seg_a) and z_up <= self.world.tree_height_m:
-            ax, ay = self._seg_a[:, 0] - x, self._seg_a[:, 1] - y
-            ex, ey = self._seg_b[:, 0] - self._seg_a[:, 0], self._seg_b[:, 1] - self._seg_a[:, 1]
-            den = np.outer(dx, ey) - np.outer(dy, ex)                  # cross(d, e)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t_ray = (ax * ey - ay * ex) / den
-                u_seg = (np.outer(dy, ax) - np.outer(dx, ay)) / den       # cross(a - o, d) / cross(d, e)
-            ok = (np.abs(den) > 1e-12) & (t_ray >= 0) & (u_seg >= 0) & (u_seg <= 1)
-            ranges = np.minimum(ranges, np.where(ok, t_ray, np.inf).min(axis=1))
+        if len(self._seg_a):
+            ranges = np.minimum(ranges, self._prism_ranges(x, y, z_up, bm, lo, hi))
         if noise and cfg.noise_m > 0:
             finite = np.isfinite(ranges)
             ranges[finite] += self.rng.normal(0.0, cfg.noise_m, int(finite.sum()))
@@ -76,19 +89,44 @@ class Lidar:
         ranges[ranges < cfg.min_range_m] = cfg.min_range_m
         return ranges
 
-    def _tree_beams(self, ox, oy, radius, yaw):
-        """(beam, tree) index pairs of the beams that can meet each trunk: those within the
-        trunk's angular half-width asin(r / d) of its centre, padded by two beams (the ray
-        test decides); a trunk nearer than r / sin 58 deg gets every beam."""
+    def _prism_ranges(self, x, y, z_up, bm: Beams, lo, hi) -> np.ndarray:
+        """Nearest hit of each beam on an obstacle's walls (within the slab) or its roof."""
+        ax, ay = self._seg_a[:, 0] - x, self._seg_a[:, 1] - y
+        ex, ey = self._seg_b[:, 0] - self._seg_a[:, 0], self._seg_b[:, 1] - self._seg_a[:, 1]
+        dx, dy = bm.ux, bm.uy
+        den = np.outer(dx, ey) - np.outer(dy, ex)                  # cross(d, e)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_ray = (ax * ey - ay * ex) / den
+            u_seg = (np.outer(dy, ax) - np.outer(dx, ay)) / den       # cross(a - o, d) / cross(d, e)
+            slant = t_ray / bm.c[:, None]
+        ok = (np.abs(den) > 1e-12) & (t_ray >= 0) & (u_seg >= 0) & (u_seg <= 1) \
+            & (slant >= lo[:, None]) & (slant <= hi[:, None])
+        out = np.where(ok, slant, np.inf).min(axis=1)
+        roof = np.isfinite(lo) & (lo > 0)                           # descending from above the roofs
+        if roof.any():
+            h = lo[roof] * bm.c[roof]
+            inside = shapely.contains_xy(self._prisms, x + h * dx[roof], y + h * dy[roof])
+            out[roof] = np.where(inside, np.minimum(out[roof], lo[roof]), out[roof])
+        return out
+
+    def _tree_beams(self, ox, oy, radius, yaw, rel, roll, pitch):
+        """(beam, tree) index pairs of the beams that can meet each trunk: those whose
+        horizontal bearing lies within the trunk's angular half-width asin(r / d) of its
+        centre, padded by two of the widest beam gaps (the ray test decides). Bearings follow
+        the beam order while |roll| and |pitch| stay below 90 deg (the tilt's 2x2 horizontal
+        part then has positive eigenvalues); past that, or for a trunk nearer than
+        r / sin 58 deg, a trunk gets every beam."""
         n = self.cfg.beams
-        step = 2 * math.pi / n
+        gap = float(np.max(np.diff(rel, append=rel[0] + 2 * math.pi)))
         ratio = radius / np.maximum(np.hypot(ox, oy), 1e-9)
-        half = np.arcsin(np.minimum(ratio, 1.0)) + 2 * step
-        centre = (np.arctan2(oy, ox) - yaw) / step
-        lo = np.ceil(centre - half / step).astype(np.intp)
-        count = np.floor(centre + half / step).astype(np.intp) - lo + 1
-        every = ratio > SIN_58
+        half = np.arcsin(np.minimum(ratio, 1.0)) + 2 * gap
+        first_angle = rel[0] + np.mod(np.arctan2(oy, ox) - yaw - half - rel[0], 2 * math.pi)
+        wrapped = np.concatenate([rel, rel + 2 * math.pi])
+        lo = np.searchsorted(wrapped, first_angle)
+        count = np.searchsorted(wrapped, first_angle + 2 * half, side="right") - lo
+        every = (ratio > SIN_58) | (math.cos(roll) <= 0.0) | (math.cos(pitch) <= 0.0)
         lo[every], count[every] = 0, n
+        count = np.minimum(count, n)
         tree = np.repeat(np.arange(len(ox)), count)
         first = np.repeat(np.cumsum(count) - count, count)
         beam = (np.repeat(lo, count) + np.arange(len(tree)) - first) % n
@@ -97,5 +135,3 @@ class Lidar:
 
 TREE_RADIUS_MAX = 1.0    # KD-tree search pad covering any trunk radius
 SIN_58 = math.sin(math.radians(58.0))
-
-
