@@ -25,11 +25,12 @@ L_FREE, L_OCC = -0.4, 0.85          # log-odds increments of a free / occupied o
 L_MIN, L_MAX = -2.0, 3.5
 FREE_BELOW, OCC_ABOVE = -0.2, 0.5   # classification thresholds
 QUANT = 20.0                        # delta quantisation: log-odds * 20 in int8
-# A return whose point is less than this above the ground plane is the ground. Its height is
-# h + r sin(elevation): the EKF's height error (~0.1 m), the attitude's (0.5 deg at 10 m:
-# 0.09 m) and the range noise (0.02 m) stay well inside it; a trunk's lowest 0.3 m is lost
-# to it, and the same trunk is hit higher up by the beams nearer the level.
-GROUND_TOL_M = 0.3
+# A return whose point is less than this above the ground plane (home's level) is the ground.
+# Its height is h + r sin(elevation), so it carries the estimator's height drift since arming
+# (a barometer's few tenths of a metre), the attitude error (0.5 deg at 10 m: 0.09 m) and the
+# range noise (0.02 m). Nothing this low can touch a vehicle kept 1 m up with its gear 0.2 m
+# below; a trunk's lowest 0.5 m is lost to it, and the beams nearer the level hit it higher.
+GROUND_TOL_M = 0.5
 
 
 @dataclass(frozen=True)

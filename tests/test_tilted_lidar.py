@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from froshe_flight.mavlink.obstacle_distance import obstacle_distance_messages
 from froshe_flight.sim.lidar import Lidar, LidarConfig
 from froshe_flight.sim.world import World, generate
-from missions.mapping import MapBuilder, OccupancyGrid
+from missions.mapping import MapBuilder, OccupancyGrid, project_scan
 
 ORIGIN = {"lat_deg": 47.0, "lon_deg": 8.0, "alt_m": 400.0}
 SQUARE = np.array([[-20, -20], [20, -20], [20, 20], [-20, 20]], float)
@@ -189,3 +189,20 @@ def test_the_map_of_a_pitched_flight_through_trunks_keeps_them_at_their_places()
     near = np.flatnonzero(np.min(np.hypot(*(w.trees[:, None, :2] - path[None]).transpose(2, 0, 1)),
                                  axis=1) < 3.0)
     assert set(near.tolist()) <= seen and len(seen) >= 15                 # 18 of the 20 trunks seen
+
+
+def test_ground_tolerance_takes_a_height_error_and_keeps_a_trunk_above_it():
+    """Pitched 15 deg down: the ground return at 7.727 m is ground even when the estimate
+    puts the vehicle 0.4 m too high (its point then reads 0.4 m up), while a trunk hit at
+    5 m, 0.71 m up, lands at its horizontal distance 5 cos 15 = 4.830 m."""
+    angles = np.radians([0.0, 0.0, 90.0])
+    ranges = np.array([2.0 / math.sin(P15), 5.0, np.inf])
+    for height in (2.0, 2.4):
+        bearing, hit_h, free_h, ground = project_scan(angles, ranges, 10.0, 0.0, -P15, height, 4.0, 0.2)
+        assert ground.tolist() == [True, False, False]
+        assert np.isinf(hit_h[0]) and hit_h[1] == pytest.approx(5.0 * math.cos(P15), abs=1e-12)
+        assert free_h[0] == pytest.approx(2.0 / math.tan(P15), abs=1e-9)      # free to where it landed
+        assert free_h[1] == pytest.approx(5.0 * math.cos(P15) - 0.1, abs=1e-12)
+        assert free_h[2] == 10.0 and bearing[2] == pytest.approx(math.pi / 2)  # level beam: whole range
+    _, _, free_up, _ = project_scan(np.array([0.0]), np.array([np.inf]), 10.0, 0.0, P15, 2.0, 4.0, 0.2)
+    assert free_up[0] == pytest.approx(2.0 / math.tan(P15), abs=1e-9)        # free only below the 4 m top
