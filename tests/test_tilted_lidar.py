@@ -111,9 +111,11 @@ def test_tilted_scans_equal_a_brute_force_3d_ray_test():
     lidar = Lidar(w, EXACT)
     rng = np.random.default_rng(3)
     passed_over = 0
-    for _ in range(60):
+    for k in range(66):
         x, y, z = rng.uniform(0, 20), rng.uniform(0, 20), rng.uniform(1.0, 4.0)
         roll, pitch, yaw = rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-4, 4)
+        if k >= 60:                                # tumbling: bearings out of beam order
+            roll = rng.choice([-1.0, 1.0]) * rng.uniform(1.7, 3.1)
         got = lidar.scan(x, y, z, yaw, noise=False, roll=roll, pitch=pitch)
         want = _brute_force(w, x, y, z, roll, pitch, yaw, lidar.angles_rad)
         assert np.array_equal(np.isinf(got), np.isinf(want))
