@@ -6,10 +6,7 @@
     omega_cmd = clip(esc-cmd-norm, 0, 1) * omega_max            command maps linearly to rad/s
     omega     = first-order lag of omega_cmd, time constant tau_up when spinning up,
                 tau_down when spinning down (lag_filter with a switched coefficient)
-    thrust    = kf * omega^2 * clip(1 - |v_axial| / v_zero, 0, 1)  along body -z at the rotor; the
-                inflow loss of PX4-SITL_gazebo-classic's gazebo_motor_model.cpp: v_axial is the air
-                velocity along the rotor axis (body z, taken at the CG), v_zero = 25 m/s there
-                (gz-sim's MulticopterMotorModel, which gz x500 flies, applies no such loss)
+    thrust    = kf * omega^2                                     along body -z at the rotor
     torque    = spin * km * thrust                               reaction about body z (FRD)
     drag      = -c_drag * sum(|omega|) * v_body_xy              rotor (induced) drag
 
@@ -17,19 +14,6 @@
   by any four-rotor airframe. Units: JSBSim works in lbf and lbf*ft, converted here only.
 -->
 <system name="quadrotor rotors">
-  <channel name="rotor inflow">
-    <!-- m/s = ft/s * 0.3048; the same scale for every rotor (axial speed at the CG) -->
-    <fcs_function name="fcs/rotor-inflow/thrust-scale">
-      <function><difference>
-        <value>1</value>
-        <quotient>
-          <product><abs><property>velocities/w-aero-fps</property></abs><value>0.3048</value></product>
-          <property>rotor/inflow-zero-thrust-mps</property>
-        </quotient>
-      </difference></function>
-      <clipto><min>0</min><max>1</max></clipto>
-    </fcs_function>
-  </channel>
 
   <channel name="rotor 0 (front-right)">
     <pure_gain name="fcs/rotor-0/omega-cmd-rad_sec">
@@ -52,7 +36,6 @@
       <function><product>
         <property>rotor/kf-N_per_rad2_sec2</property>
         <pow><property>fcs/rotor-0/omega-rad_sec</property><value>2</value></pow>
-        <property>fcs/rotor-inflow/thrust-scale</property>
         <value>0.22480894</value>
       </product></function>
     </fcs_function>
@@ -86,7 +69,6 @@
       <function><product>
         <property>rotor/kf-N_per_rad2_sec2</property>
         <pow><property>fcs/rotor-1/omega-rad_sec</property><value>2</value></pow>
-        <property>fcs/rotor-inflow/thrust-scale</property>
         <value>0.22480894</value>
       </product></function>
     </fcs_function>
@@ -120,7 +102,6 @@
       <function><product>
         <property>rotor/kf-N_per_rad2_sec2</property>
         <pow><property>fcs/rotor-2/omega-rad_sec</property><value>2</value></pow>
-        <property>fcs/rotor-inflow/thrust-scale</property>
         <value>0.22480894</value>
       </product></function>
     </fcs_function>
@@ -154,7 +135,6 @@
       <function><product>
         <property>rotor/kf-N_per_rad2_sec2</property>
         <pow><property>fcs/rotor-3/omega-rad_sec</property><value>2</value></pow>
-        <property>fcs/rotor-inflow/thrust-scale</property>
         <value>0.22480894</value>
       </product></function>
     </fcs_function>

@@ -87,9 +87,6 @@
     <property value="0.03">rotor/tau-up-s</property>
     <property value="0.03">rotor/tau-down-s</property>
     <property value="6.04e-05">rotor/drag-coefficient</property>
-    <!-- Axial air speed at which a rotor's thrust is gone (linear loss, clipped at 0):
-         PX4-SITL_gazebo-classic src/gazebo_motor_model.cpp, "1 - vel / 25.0". -->
-    <property value="25">rotor/inflow-zero-thrust-mps</property>
     <property value="1">rotor/spin[0]</property>
     <property value="-1">rotor/spin[1]</property>
     <property value="1">rotor/spin[2]</property>

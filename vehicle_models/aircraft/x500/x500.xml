@@ -86,9 +86,6 @@
     <property value="0.0125">rotor/tau-up-s</property>                 <!-- timeConstantUp -->
     <property value="0.025">rotor/tau-down-s</property>                <!-- timeConstantDown -->
     <property value="8.06428e-05">rotor/drag-coefficient</property>    <!-- rotorDragCoefficient -->
-    <!-- Axial air speed at which a rotor's thrust is gone (linear loss, clipped at 0):
-         PX4-SITL_gazebo-classic src/gazebo_motor_model.cpp, "1 - vel / 25.0". -->
-    <property value="25">rotor/inflow-zero-thrust-mps</property>
     <!-- +1: CCW seen from above, reaction torque +yaw (FRD); -1: CW. -->
     <property value="1">rotor/spin[0]</property>
     <property value="1">rotor/spin[1]</property>
