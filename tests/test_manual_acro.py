@@ -101,8 +101,7 @@ def test_acro_sticks_command_body_rates_through_superexpo(tmp_path):
     with running_fleet(1, speed_factor=SPEED, state_dir=tmp_path) as fleet:
         unit, ap = fleet.units[0], fleet.autopilots[0]
         pilot = Pilot()
-        # 5 m up: at hover throttle the tilting vehicle sinks, and its rotors lose thrust
-        # with the axial inflow (1 m down from 2.5 m without that loss, into the ground with it)
+        # 5 m up: at hover throttle the tilting vehicle sinks (1.5 m from a 2.5 m take-off)
         for name, value in (("MC_ACRO_R_MAX", 120.0), ("MC_ACRO_EXPO", 0.4),
                             ("MC_ACRO_SUPEXPO", 0.5), ("MC_ACRO_Y_MAX", 90.0), ("MIS_TAKEOFF_ALT", 5.0)):
             pilot.set_param(name, value)
