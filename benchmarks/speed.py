@@ -134,7 +134,7 @@ def bare_jsbsim_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int
     rate_hz = rate_hz or physics_rate_hz()
     af = load_airframe(airframe)
     dyns = [JSBSimDynamics(af, 1.0 / rate_hz, *DEFAULT_HOME) for _ in range(n)]
-    hover = math.sqrt(af.hover_thrust_norm)
+    hover = af.omega_max_rad_s * math.sqrt(af.hover_thrust_norm)      # rad/s
     for d in dyns:
         d.set_motor_commands([hover] * len(af.rotors))
     runs = [d.fdm.run for d in dyns]

@@ -34,7 +34,7 @@ class TrackRecorder:
         v = self.vehicle
         if v.clock.tick % self.every:
             return
-        motors = v.dyn.motor_commands()
+        motors = [0.0 if u != u else u for u in v.fc.motor_commands] or [0.0]   # actuator_motors
         self.rows.append((v.clock.time_s, *v.dyn.geodetic_rad(), *v.truth_velocity_ned(),
                           *v.truth_euler(), *v.ekf.p, *v.ekf.v, *v.ekf.euler,
                           *v.fc.setpoint.position, v.dyn.height_agl_m(), min(motors), max(motors),

@@ -8,6 +8,7 @@ software. Several vehicles share one SimClock and step in lockstep (`Simulation`
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from froshe_flight.mavlink.dialect import mavlink as M
@@ -95,6 +96,8 @@ class Vehicle:
         self._sensors = _WorldSensors(self)
         self._outputs_seq = self.fc.outputs_seq
         self._motors = len(self.airframe.rotors)
+        self._esc = [tuple(f"SIM_GZ_EC_{k}{i + 1}" for k in ("MIN", "MAX", "DIS"))
+                     for i in range(self._motors)]
 
     @property
     def params(self) -> Params:
@@ -122,14 +125,21 @@ class Vehicle:
             self.dyn.set_motor_commands(self._motor_commands(fc.motor_commands))
 
     def _motor_commands(self, commands: list[float]) -> list[float]:
-        """Outputs beyond CA_ROTOR_COUNT get nothing; rotors the mixer lacks stay at zero;
-        a motor injected off turns no more."""
-        n = self._motors
-        out = list(commands[:n]) + [0.0] * (n - len(commands)) if len(commands) != n \
-            else commands
+        """PX4's gz bridge ESC outputs: actuator_motors u in [0, 1] becomes the rotor speed
+        SIM_GZ_EC_MIN + (MAX - MIN) * u rad/s (idle at MIN), a stopped motor (NaN) gets
+        SIM_GZ_EC_DIS. Outputs beyond CA_ROTOR_COUNT get nothing; rotors the mixer lacks
+        are stopped; a motor injected off turns no more."""
+        p = self.fc.params
+        out = []
+        for i, (k_min, k_max, k_dis) in enumerate(self._esc):
+            u = commands[i] if i < len(commands) else math.nan
+            if u != u:
+                out.append(float(p[k_dis]))
+            else:
+                lo = p[k_min]
+                out.append(lo + (p[k_max] - lo) * (0.0 if u < 0.0 else 1.0 if u > 1.0 else u))
         if self.fc.failures.failures:
-            out = list(out)
-            for i in self.fc.failures.motors_off(n):
+            for i in self.fc.failures.motors_off(self._motors):
                 out[i] = 0.0
         return out
 

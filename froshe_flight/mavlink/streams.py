@@ -258,7 +258,7 @@ PWM_DISARMED, PWM_MIN, PWM_MAX = 900, 1000, 2000     # PX4's PWM_MAIN_DIS / MIN 
 
 def servo_output_raw(ap):
     fc = ap.fc
-    out = [PWM_MIN + round((PWM_MAX - PWM_MIN) * u) if fc.armed else PWM_DISARMED
+    out = [PWM_MIN + round((PWM_MAX - PWM_MIN) * u) if fc.armed and u == u else PWM_DISARMED
            for u in fc.motor_commands[:16]]
     out += [0] * (16 - len(out))
     return M.MAVLink_servo_output_raw_message(ap.clock.time_us & 0xFFFFFFFF, 0, *out)

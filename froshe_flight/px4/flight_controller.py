@@ -5,14 +5,16 @@ it never sees the world those samples came from. Control flies on the EKF estima
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from math import sqrt  # rotor thrust fraction -> command (thrust ~ omega^2 ~ command^2)
 
 from froshe_flight.clock import SimClock
+from froshe_flight.frames import G_M_S2
 from froshe_flight.px4.control.attitude_control import AttitudeController
 from froshe_flight.px4.control.control_allocation import ControlAllocator
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.failure_injector import FailureInjector
+from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
 from froshe_flight.px4.control.rate_control import RateController
@@ -48,7 +50,10 @@ class FlightController:
         self.rates = rates
         self.ekf = Ekf(params, mag_field_ned_gauss)
         r, dt = rates, clock.dt_s
-        self.position_control = PositionController(params, dt * r.position_control)
+        # mc_pos_control runs on every vehicle_local_position, i.e. every estimator output
+        self.position_control = PositionController(params, dt * r.ekf_propagate)
+        self.hover_thrust_estimator = HoverThrustEstimator(params)
+        self._in_air = False
         self.attitude_control = AttitudeController(params)
         self.rate_control = RateController(params, dt * r.rate_control)
         self.failures = FailureInjector()
@@ -68,7 +73,8 @@ class FlightController:
         self.torque_sp = [0.0, 0.0, 0.0]
         self.yaw_rate_ff = 0.0
         self.rotor_thrust = [0.0] * self.allocator.n
-        self.motor_commands = [0.0] * self.allocator.n   # actuator_motors, in [0, 1]
+        # actuator_motors: 0..1 per motor, NaN = stopped (the output's disarmed value)
+        self.motor_commands = [math.nan] * self.allocator.n
         self.outputs_seq = 0                              # bumped on every new actuator command
         self.ground_down_m = 0.0
         self.is_landed = True
@@ -78,6 +84,7 @@ class FlightController:
         if r.ekf_propagate % r.imu:
             raise ValueError("rates_hz.ekf_propagate must divide rates_hz.imu")
         self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]   # IMU deltas since propagate
+        self._accel_mean = (0.0, 0.0, 0.0)        # specific force over the last propagate, FRD
 
     # --- commands ------------------------------------------------------------------------
     def arm(self) -> None:
@@ -87,11 +94,14 @@ class FlightController:
         self.position_control.reset()
         self.position_control.yaw_sp = self.ekf.euler[2]
         self.rate_control.reset()
+        self.hover_thrust_estimator.reset()
+        self._in_air = False
 
     def disarm(self) -> None:
         self.armed = False
         self.rotor_thrust = [0.0] * len(self.rotor_thrust)
-        self._publish(self.rotor_thrust)
+        self.hover_thrust_estimator.reset()
+        self._publish([math.nan] * len(self.rotor_thrust))
 
     def actuator_test(self, motor: int, command: float, until_us: int) -> None:
         """Spin one motor at `command` (0..1) until `until_us`; NaN or a past time stops it."""
@@ -104,7 +114,7 @@ class FlightController:
     def _publish_motor_test(self) -> None:
         now = self.clock.time_us
         self._motor_test = {m: t for m, t in self._motor_test.items() if t[1] > now}
-        out = [0.0] * self.allocator.n
+        out = [math.nan] * self.allocator.n
         for m, (u, _) in self._motor_test.items():
             if m < len(out):
                 out[m] = u
@@ -114,7 +124,7 @@ class FlightController:
     def landed(self) -> bool:
         """Near the ground it armed on and not climbing (freezes the integrators)."""
         return self.ekf.p[2] > self.ground_down_m - 0.15 and self.thrust_sp < \
-            self.params["MPC_THR_HOVER"] and self.ekf.v[2] > -0.2
+            self.position_control.hover_thrust and self.ekf.v[2] > -0.2
 
     def _publish(self, commands: list[float]) -> None:
         self.motor_commands = commands
@@ -139,6 +149,8 @@ class FlightController:
         if tick % r.ekf_propagate == 0:
             if ekf.initialised:
                 ekf.propagate(self._dang, self._dvel, self._ekf_dt, time_us)
+            dv, k = self._dvel, 1.0 / self._ekf_dt
+            self._accel_mean = (dv[0] * k, dv[1] * k, dv[2] * k)
             self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
         mag = sensors.mag() if tick % r.mag == 0 else None
         if mag is not None:
@@ -162,8 +174,9 @@ class FlightController:
                 self._publish_motor_test()
             return
         att = self.attitude_target
-        if tick % r.position_control == 0:
+        if tick % r.ekf_propagate == 0:
             self.is_landed = landed = self.landed
+            self._hover_thrust_estimate(landed)
             if att is None:
                 self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
                     self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
@@ -181,8 +194,44 @@ class FlightController:
         if tick % r.rate_control == 0:
             bg = ekf.bg
             g = self.gyro
+            alloc = self.allocator
+            self.rate_control.set_saturation(alloc.saturation_positive, alloc.saturation_negative)
             self.torque_sp = self.rate_control.update(
                 self.rates_sp, (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]), landed)
             t = self.torque_sp
-            self.rotor_thrust = self.allocator.allocate(t[0], t[1], t[2], self.thrust_sp)
-            self._publish([sqrt(u) if u > 0.0 else 0.0 for u in self.rotor_thrust])
+            self.rotor_thrust = alloc.allocate(t[0], t[1], t[2], self.thrust_sp)
+            fac = self.params["THR_MDL_FAC"]
+            self._publish([thrust_to_command(u, fac) for u in self.rotor_thrust])
+
+    def _hover_thrust_estimate(self, landed: bool) -> None:
+        """mc_hover_thrust_estimator on this estimator output: armed and in the air (1 m above
+        the ground it armed on, until landed), fuse the upward acceleration against the
+        allocated thrust's upward part; a valid estimate becomes the controller's hover thrust."""
+        hte, ekf = self.hover_thrust_estimator, self.ekf
+        if landed:
+            self._in_air = False
+        elif self.ground_down_m - ekf.p[2] > 1.0:
+            self._in_air = True
+        if not (self._in_air and self.attitude_target is None):
+            hte.invalidate()
+            return
+        w, x, y, z = ekf.q
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        f, ba = self._accel_mean, ekf.ba
+        acc_down = r20 * (f[0] - ba[0]) + r21 * (f[1] - ba[1]) + r22 * (f[2] - ba[2]) + G_M_S2
+        thrust_up = (self.thrust_sp - self.allocator.unallocated[3]) * r22
+        v = ekf.v
+        hte.update(self._ekf_dt, -acc_down, thrust_up, math.hypot(v[0], v[1]), v[2],
+                   self.clock.time_us * 1e-6)
+        if hte.valid and self.params["MPC_USE_HTE"]:
+            self.position_control.update_hover_thrust(hte.hover_thrust)
+
+
+def thrust_to_command(thrust: float, fac: float) -> float:
+    """Invert PX4's thrust model rel_thrust = fac * u^2 + (1 - fac) * u (FunctionMotors)."""
+    if thrust <= 0.0:
+        return 0.0
+    if fac <= 0.0:
+        return thrust
+    b = 1.0 - fac
+    return -b / (2.0 * fac) + math.sqrt(b * b / (4.0 * fac * fac) + thrust / fac)

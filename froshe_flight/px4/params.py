@@ -72,7 +72,8 @@ def load_definitions(path: Path | None = None) -> dict[str, ParamDef]:
 
 def _expand_instances(tables: dict, source) -> dict:
     """`[CA_ROTOR${i}_PX]` with `instances = 8` stands for CA_ROTOR0_PX ... CA_ROTOR7_PX, as
-    in PX4's module.yaml (`num_instances`)."""
+    in PX4's module.yaml (`num_instances`; `instance_start = 1` numbers from 1, as PX4's
+    SIM_GZ_EC_MIN1 ...)."""
     out = {}
     for name, table in tables.items():
         if "${i}" not in name:
@@ -81,8 +82,9 @@ def _expand_instances(tables: dict, source) -> dict:
         count = table.get("instances") if isinstance(table, dict) else None
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise ParamError(f"{source}: {name}: a ${{i}} name needs instances = N (N >= 1)")
-        body = {k: v for k, v in table.items() if k != "instances"}
-        for i in range(count):
+        start = table.get("instance_start", 0)
+        body = {k: v for k, v in table.items() if k not in ("instances", "instance_start")}
+        for i in range(start, start + count):
             out[name.replace("${i}", str(i))] = {
                 k: v.replace("${i}", str(i)) if isinstance(v, str) else v for k, v in body.items()}
     return out

@@ -47,7 +47,7 @@ class JSBSimDynamics:
         self.reset(lat_deg, lon_deg, yaw_rad)
         pm = fdm.get_property_manager()
         node = pm.get_node
-        self._motor = [node(f"fcs/esc-cmd-norm[{i}]") for i in range(len(airframe.rotors))]
+        self._motor = [node(f"fcs/esc-cmd-rad_sec[{i}]") for i in range(len(airframe.rotors))]
         self._f = [node(f"forces/fb{a}-total-lbs") for a in "xyz"]
         self._pqr = [node(f"velocities/{a}-rad_sec") for a in "pqr"]
         self._euler = [node(f"attitude/{a}") for a in ("phi-rad", "theta-rad", "psi-rad")]
@@ -77,7 +77,8 @@ class JSBSimDynamics:
             raise ModelError(f"JSBSim rejected the initial conditions of {self.airframe.model!r}")
 
     def set_motor_commands(self, commands) -> None:
-        """Motor commands in [0, 1], one per rotor (JSBSim clips outside values)."""
+        """Rotor speed commands in rad/s, one per rotor, as PX4's gz bridge sends them
+        (the rotor model clips them to 0..omega-max)."""
         for setter, value in zip(self._set, commands):
             setter(value)
 
@@ -120,6 +121,7 @@ class JSBSimDynamics:
         return [o.get_double_value() for o in self._omega]
 
     def motor_commands(self) -> list[float]:
+        """The rotor speed commands last set, rad/s."""
         return [m.get_double_value() for m in self._motor]
 
     @property

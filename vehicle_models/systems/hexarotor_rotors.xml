@@ -3,7 +3,9 @@
   Six rotors of a hexarotor, modelled as PX4's Gazebo MulticopterMotorModel does
   (PX4-gazebo-models, plugin "MulticopterMotorModel", motorType velocity):
 
-    omega_cmd = clip(esc-cmd-norm, 0, 1) * omega_max            command maps linearly to rad/s
+    omega_cmd = clip(esc-cmd-rad_sec, 0, omega_max)              the ESC output is a rotor speed:
+                PX4's gz bridge sends SIM_GZ_EC_MIN + (MAX - MIN) * u armed (idle at MIN
+                for u = 0), SIM_GZ_EC_DIS (0) disarmed; the rotor takes it as rad/s
     omega     = first-order lag of omega_cmd, time constant tau_up when spinning up,
                 tau_down when spinning down (lag_filter with a switched coefficient)
     thrust    = kf * omega^2                                     along body -z at the rotor
@@ -16,8 +18,8 @@
 <system name="hexarotor rotors">
   <channel name="rotor 0 (30 deg)">
     <pure_gain name="fcs/rotor-0/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[0]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[0]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-0/lag-c1-hz">
@@ -49,8 +51,8 @@
   </channel>
   <channel name="rotor 1 (90 deg)">
     <pure_gain name="fcs/rotor-1/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[1]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[1]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-1/lag-c1-hz">
@@ -82,8 +84,8 @@
   </channel>
   <channel name="rotor 2 (150 deg)">
     <pure_gain name="fcs/rotor-2/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[2]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[2]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-2/lag-c1-hz">
@@ -115,8 +117,8 @@
   </channel>
   <channel name="rotor 3 (210 deg)">
     <pure_gain name="fcs/rotor-3/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[3]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[3]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-3/lag-c1-hz">
@@ -148,8 +150,8 @@
   </channel>
   <channel name="rotor 4 (270 deg)">
     <pure_gain name="fcs/rotor-4/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[4]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[4]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-4/lag-c1-hz">
@@ -181,8 +183,8 @@
   </channel>
   <channel name="rotor 5 (330 deg)">
     <pure_gain name="fcs/rotor-5/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[5]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[5]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-5/lag-c1-hz">

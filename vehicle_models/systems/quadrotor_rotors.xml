@@ -3,7 +3,9 @@
   Four rotors of a quadrotor, modelled as PX4's Gazebo MulticopterMotorModel does
   (PX4-gazebo-models, plugin "MulticopterMotorModel", motorType velocity):
 
-    omega_cmd = clip(esc-cmd-norm, 0, 1) * omega_max            command maps linearly to rad/s
+    omega_cmd = clip(esc-cmd-rad_sec, 0, omega_max)              the ESC output is a rotor speed:
+                PX4's gz bridge sends SIM_GZ_EC_MIN + (MAX - MIN) * u armed (idle at MIN
+                for u = 0), SIM_GZ_EC_DIS (0) disarmed; the rotor takes it as rad/s
     omega     = first-order lag of omega_cmd, time constant tau_up when spinning up,
                 tau_down when spinning down (lag_filter with a switched coefficient)
     thrust    = kf * omega^2                                     along body -z at the rotor
@@ -17,8 +19,8 @@
 
   <channel name="rotor 0 (front-right)">
     <pure_gain name="fcs/rotor-0/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[0]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[0]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-0/lag-c1-hz">
@@ -50,8 +52,8 @@
   </channel>
   <channel name="rotor 1 (rear-left)">
     <pure_gain name="fcs/rotor-1/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[1]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[1]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-1/lag-c1-hz">
@@ -83,8 +85,8 @@
   </channel>
   <channel name="rotor 2 (front-left)">
     <pure_gain name="fcs/rotor-2/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[2]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[2]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-2/lag-c1-hz">
@@ -116,8 +118,8 @@
   </channel>
   <channel name="rotor 3 (rear-right)">
     <pure_gain name="fcs/rotor-3/omega-cmd-rad_sec">
-      <input>fcs/esc-cmd-norm[3]</input>
-      <gain>rotor/omega-max-rad_sec</gain>
+      <input>fcs/esc-cmd-rad_sec[3]</input>
+      <gain>1</gain>
       <clipto><min>0</min><max>rotor/omega-max-rad_sec</max></clipto>
     </pure_gain>
     <fcs_function name="fcs/rotor-3/lag-c1-hz">

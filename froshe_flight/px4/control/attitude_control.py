@@ -41,10 +41,15 @@ class AttitudeController:
         qd = (rw * cw - rz * sz, rx * cw + ry * sz, ry * cw - rx * sz, rz * cw + rw * sz)
         qe = quat_mul(quat_conj(q), qd)
         s = 2.0 if qe[0] >= 0 else -2.0
-        # yaw-rate feed-forward about the NED down axis, expressed in the body frame (= ez)
-        r0 = s * qe[1] * pr["MC_ROLL_P"] + ez[0] * yaw_rate_ff
-        r1 = s * qe[2] * pr["MC_PITCH_P"] + ez[1] * yaw_rate_ff
-        r2 = s * qe[3] * pr["MC_YAW_P"] + ez[2] * yaw_rate_ff
+        # PX4 setProportionalGain: the yaw weight scales the yaw error down, so the yaw gain
+        # is divided by it to keep MC_YAW_P the gain on the yaw that remains
+        yaw_p = pr["MC_YAW_P"] / w if w > 1e-4 else pr["MC_YAW_P"]
+        # yaw-rate feed-forward about the NED down axis, expressed in the body frame: the
+        # world z axis seen from the body, q.inversed().dcm_z() = the third row of R
+        wz = _world_z_in_body(q)
+        r0 = s * qe[1] * pr["MC_ROLL_P"] + wz[0] * yaw_rate_ff
+        r1 = s * qe[2] * pr["MC_PITCH_P"] + wz[1] * yaw_rate_ff
+        r2 = s * qe[3] * yaw_p + wz[2] * yaw_rate_ff
         m0 = pr["MC_ROLLRATE_MAX"] * _DEG
         m1 = pr["MC_PITCHRATE_MAX"] * _DEG
         m2 = pr["MC_YAWRATE_MAX"] * _DEG
@@ -57,3 +62,9 @@ def _body_z(q):
     """Third column of the body->NED rotation: the body z axis in NED."""
     w, x, y, z = q
     return (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+
+
+def _world_z_in_body(q):
+    """Third row of the body->NED rotation: the NED z axis in body coordinates."""
+    w, x, y, z = q
+    return (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))

@@ -6,7 +6,10 @@ coefficient), as PX4's ActuatorEffectivenessRotors builds it; it is pseudo-inver
 normalised as PX4's ControlAllocator does (`normalizeControlAllocationMatrix`), so the MC_*RATE
 gains mean the same on every airframe. A change of any CA_* parameter (from a GCS, say)
 rebuilds the mixer at the next allocation, as PX4 does on parameter_update. Saturation is
-resolved in PX4's order: thrust and roll/pitch first, yaw gives way.
+resolved in PX4's order: thrust and roll/pitch first, yaw gives way. What could not be
+allocated is reported per axis as PX4's control_allocator_status does (unallocated torque and
+thrust, and from it the positive/negative saturation of each torque axis the rate controller's
+integrators stop on).
 """
 from __future__ import annotations
 
@@ -53,6 +56,9 @@ class ControlAllocator:
         self.params = params
         self.failures = failures              # FailureInjector: motors reported failed
         self.saturated = False
+        self.unallocated = [0.0, 0.0, 0.0, 0.0]     # setpoint - allocated: roll, pitch, yaw, thrust
+        self.saturation_positive = [False, False, False]
+        self.saturation_negative = [False, False, False]
         self._failed: tuple[int, ...] = ()
         self._failures_version = failures.version if failures is not None else 0
         self._build(rotor_geometry(params))
@@ -67,6 +73,7 @@ class ControlAllocator:
                 usable[:, i] = 0.0
         mix = np.linalg.pinv(usable) if self.n else np.zeros((0, 4))               # n x 4
         half = self.n / 2.0
+        scales = [1.0, 1.0, 1.0, 1.0]
         if self.n:
             # PX4 normalisation: roll/pitch scaled together, yaw and thrust to unit entries
             rp_scale = math.sqrt(max(np.sum(mix[:, 0] ** 2), np.sum(mix[:, 1] ** 2)) / half)
@@ -75,7 +82,10 @@ class ControlAllocator:
             for col, k in ((0, rp_scale), (1, rp_scale), (2, yaw_scale), (3, thrust_scale)):
                 if k > 0.0:
                     mix[:, col] /= k
+                    scales[col] = k
         self.mix = mix
+        # allocated control in the normalised units of the setpoint: diag(scale) * B * u
+        self._allocated = (np.diag(scales) @ usable).tolist()
         self._roll = mix[:, 0].tolist()
         self._pitch = mix[:, 1].tolist()
         self._yaw = mix[:, 2].tolist()
@@ -104,8 +114,9 @@ class ControlAllocator:
         r, p, y, t = self._roll, self._pitch, self._yaw, self._thrust
         u = [r[i] * roll + p[i] * pitch + t[i] * thrust + y[i] * yaw for i in range(self.n)]
         self.saturated = False
-        if min(u) >= 0.0 and max(u) <= 1.0:
-            return u                          # the common case: nothing saturates
+        if min(u) >= 0.0 and max(u) <= 1.0:   # the common case: nothing saturates
+            self._status((roll, pitch, yaw, thrust), u)
+            return u
         u = [r[i] * roll + p[i] * pitch + t[i] * thrust for i in range(self.n)]
         _desaturate(u, t, 0.0, 1.0)
         for i in range(self.n):
@@ -119,7 +130,20 @@ class ControlAllocator:
             elif u[i] > 1.0:
                 u[i] = 1.0
                 self.saturated = True
+        self._status((roll, pitch, yaw, thrust), u)
         return u
+
+    def _status(self, setpoint, u) -> None:
+        """PX4 control_allocator_status: unallocated = setpoint - B u; a torque axis counts as
+        saturated (in the sign of what is missing) unless the whole torque was achieved."""
+        un = self.unallocated
+        for j in range(4):
+            row = self._allocated[j]
+            un[j] = setpoint[j] - sum(row[i] * u[i] for i in range(self.n))
+        achieved = un[0] * un[0] + un[1] * un[1] + un[2] * un[2] < 1e-6
+        for j in range(3):
+            self.saturation_positive[j] = not achieved and un[j] > 1e-7
+            self.saturation_negative[j] = not achieved and un[j] < -1e-7
 
     def wrench(self, u) -> np.ndarray:
         """Physical (roll, pitch, yaw torque N*m, thrust N) produced by rotor thrust fractions

@@ -93,12 +93,12 @@
     <property value="-1">rotor/spin[3]</property>
     <property value="1">rotor/spin[4]</property>
     <property value="-1">rotor/spin[5]</property>
-    <property value="0">fcs/esc-cmd-norm[0]</property>
-    <property value="0">fcs/esc-cmd-norm[1]</property>
-    <property value="0">fcs/esc-cmd-norm[2]</property>
-    <property value="0">fcs/esc-cmd-norm[3]</property>
-    <property value="0">fcs/esc-cmd-norm[4]</property>
-    <property value="0">fcs/esc-cmd-norm[5]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[0]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[1]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[2]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[3]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[4]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[5]</property>
   </system>
 
   <system file="hexarotor_rotors"/>

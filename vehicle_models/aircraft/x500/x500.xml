@@ -91,11 +91,11 @@
     <property value="1">rotor/spin[1]</property>
     <property value="-1">rotor/spin[2]</property>
     <property value="-1">rotor/spin[3]</property>
-    <!-- The four motor commands, each in [0, 1] (values outside are clipped by the rotor model). -->
-    <property value="0">fcs/esc-cmd-norm[0]</property>
-    <property value="0">fcs/esc-cmd-norm[1]</property>
-    <property value="0">fcs/esc-cmd-norm[2]</property>
-    <property value="0">fcs/esc-cmd-norm[3]</property>
+    <!-- The four rotor speed commands, rad/s, from the ESC outputs (clipped to 0..omega-max). -->
+    <property value="0">fcs/esc-cmd-rad_sec[0]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[1]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[2]</property>
+    <property value="0">fcs/esc-cmd-rad_sec[3]</property>
   </system>
 
   <system file="quadrotor_rotors"/>
