@@ -94,8 +94,8 @@ def test_ten_minutes_of_random_setpoints_in_a_40m_box():
     assert worst["finite"]
     assert worst["agl"] > 0.5                    # never struck the ground (CG 0.2 m above feet)
     assert 0.0 <= worst["u_min"] and worst["u_max"] <= 1.0
-    cmds = v.dyn.motor_commands()
-    assert all(0.0 <= c <= 1.0 for c in cmds)
+    idle, top = v.params["SIM_GZ_EC_MIN1"], v.params["SIM_GZ_EC_MAX1"]
+    assert all(idle <= c <= top for c in v.dyn.motor_commands())     # armed: ESC range, rad/s
 
 
 def _short_track(seed):

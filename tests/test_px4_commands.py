@@ -104,8 +104,8 @@ def test_actuator_test_spins_one_motor_on_the_ground_only(tmp_path):
     _ready(c, ap)
     assert c.command(M.MAV_CMD_ACTUATOR_TEST, 0.3, 1.0, 0, 0, 103).result == M.MAV_RESULT_ACCEPTED
     c.run(0.5)
-    motors = unit.vehicle.dyn.motor_commands()
-    assert motors[2] == pytest.approx(0.3) and max(motors[:2] + motors[3:]) == 0.0
+    motors = unit.vehicle.dyn.motor_commands()          # rad/s: 150 + 850 * 0.3, others stopped
+    assert motors[2] == pytest.approx(405.0) and max(motors[:2] + motors[3:]) == 0.0
     c.run(1.0)
     assert max(unit.vehicle.dyn.motor_commands()) == 0.0            # timed out
     assert c.command(M.MAV_CMD_ACTUATOR_TEST, 0.3, 1.0, 0, 0, 150).result == M.MAV_RESULT_UNSUPPORTED
