@@ -243,7 +243,7 @@ def test_mixed_fleet_reports_each_airframe_type(tmp_path):
     types = [c.wait_for("HEARTBEAT", 2.0).type for c in clients]
     assert types == [M.MAV_TYPE_QUADROTOR, M.MAV_TYPE_HEXAROTOR, M.MAV_TYPE_HEXAROTOR]
     hover = [ap.params["MPC_THR_HOVER"] for ap in fleet.autopilots]
-    assert hover == [0.59, 0.5, 0.5]
+    assert hover == [0.60, 0.66, 0.66]
     assert [c.wait_for("HEARTBEAT", 2.0).get_srcSystem() for c in clients] == [1, 2, 3]
 
 

@@ -78,20 +78,20 @@ def test_manual_flies_as_stabilized(tmp_path):
         unit, ap = fleet.units[0], fleet.autopilots[0]
         pilot = Pilot()
         pilot.take_off(unit)
-        pilot.fly(1.0)
+        pilot.fly(3.0)                                   # the hover thrust estimate settles
         assert pilot.set_mode(Px4Mode.MANUAL) == M.MAV_RESULT_ACCEPTED
         hb = pilot.fly(3.0, lambda m: m.get_type() == "HEARTBEAT" and
                        m.custom_mode == Px4Mode.MANUAL.custom_mode)[-1]
         # PX4's HEARTBEAT for a multicopter in Manual: manual input and stabilized
         assert hb.base_mode & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         assert hb.base_mode & M.MAV_MODE_FLAG_STABILIZE_ENABLED
-        hover = ap.params["MPC_THR_HOVER"]
         pilot.sticks = (0, 400, 500, 0)                 # roll right 0.4; mid throttle = hover
         got = pilot.fly(2.0)
         roll = math.degrees(unit.vehicle.truth_euler()[0])
         assert roll == pytest.approx(0.4 * ap.params["MPC_MAN_TILT_MAX"], abs=2.0)
         target = [m for m in got if m.get_type() == "ATTITUDE_TARGET"][-1]
-        assert target.thrust == pytest.approx(hover, abs=1e-6)   # mid stick: hover thrust
+        assert ap.fc.hover_thrust_estimator.valid
+        assert target.thrust == pytest.approx(ap.fc.hover_thrust, abs=1e-3)   # mid stick: hover
         pilot.sticks = (0, 0, 500, 0)                   # centred: levels again
         pilot.fly(2.0)
         assert abs(math.degrees(unit.vehicle.truth_euler()[0])) < 2.0
@@ -105,7 +105,9 @@ def test_acro_sticks_command_body_rates_through_superexpo(tmp_path):
                             ("MC_ACRO_SUPEXPO", 0.5), ("MC_ACRO_Y_MAX", 90.0)):
             pilot.set_param(name, value)
         pilot.take_off(unit)
-        hover = ap.params["MPC_THR_HOVER"]
+        pilot.fly(3.0)                                   # the hover thrust estimate settles
+        assert ap.fc.hover_thrust_estimator.valid
+        hover = ap.fc.hover_thrust                       # throttle for hover: the estimate
         z = round(hover * 1000)                          # throttle straight to thrust
         pilot.sticks = (0, 0, z, 0)
         pilot.fly(1.0)

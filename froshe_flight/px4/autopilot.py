@@ -552,7 +552,7 @@ class Autopilot:
         limits = [self.params[n] * math.pi / 180.0 for n in
                   ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")]
         rates = tuple(max(-k, min(k, r)) if math.isfinite(r) else r for r, k in zip(rates, limits))
-        thrust = self.params["MPC_THR_HOVER"] if m & 0b1000000 else msg.thrust
+        thrust = self.fc.hover_thrust if m & 0b1000000 else msg.thrust
         values = (*(q or ()), *rates, thrust)
         if not all(math.isfinite(x) for x in values) or not 0.0 <= thrust <= 1.0 or \
                 (q is not None and abs(sum(x * x for x in q) - 1.0) > 0.05):

@@ -364,7 +364,8 @@ class Commander:
         if self.mode == Px4Mode.POSCTL and self.params["COM_RC_IN_MODE"] != 4:
             return self.manual.position_setpoint(self._pos(), self._yaw(), self.dt)
         if self.mode in (Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL):
-            self.manual_target = self.manual.attitude_target(self.mode, self.fc.ekf.v, self.dt)
+            self.manual_target = self.manual.attitude_target(self.mode, self.fc.ekf.v, self.dt,
+                                                              self.fc.hover_thrust)
             return Setpoint(position=tuple(self._pos()))           # unused: attitude flies
         if self.mode == Px4Mode.ACRO:
             self.manual_target = self.manual.rate_target()

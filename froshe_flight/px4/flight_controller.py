@@ -93,6 +93,7 @@ class FlightController:
         self.ground_down_m = self.ekf.p[2]
         self.position_control.reset()
         self.position_control.yaw_sp = self.ekf.euler[2]
+        self.position_control.hover_thrust = self.params["MPC_THR_HOVER"]
         self.rate_control.reset()
         self.hover_thrust_estimator.reset()
         self._in_air = False
@@ -119,6 +120,12 @@ class FlightController:
             if m < len(out):
                 out[m] = u
         self._publish(out)
+
+    @property
+    def hover_thrust(self) -> float:
+        """The hover thrust flown on: the estimator's once valid (MPC_USE_HTE), else
+        MPC_THR_HOVER; the throttle curve of the manual modes centres on it too."""
+        return self.position_control.hover_thrust
 
     @property
     def landed(self) -> bool:
@@ -212,7 +219,7 @@ class FlightController:
             self._in_air = False
         elif self.ground_down_m - ekf.p[2] > 1.0:
             self._in_air = True
-        if not (self._in_air and self.attitude_target is None):
+        if not self._in_air:
             hte.invalidate()
             return
         w, x, y, z = ekf.q

@@ -104,15 +104,16 @@ class ManualControl:
         return Setpoint(position=(NAN, NAN, z), velocity=(vn, ve, vz), yaw=self._yaw,
                         yaw_rate=rate)
 
-    def attitude_target(self, mode: Px4Mode, vel, dt: float) -> AttitudeTarget:
-        """ALTCTL, STABILIZED and MANUAL: the tilt the sticks ask for, and a thrust."""
+    def attitude_target(self, mode: Px4Mode, vel, dt: float, hover: float) -> AttitudeTarget:
+        """ALTCTL, STABILIZED and MANUAL: the tilt the sticks ask for, and a thrust; `hover`
+        is the hover thrust flown on (the estimate once valid, as mc_att_control's throttle
+        curve takes it)."""
         p = self.params
         tilt = math.radians(p["MPC_MAN_TILT_MAX"])
         pitch = -self.sticks[0] * tilt                # stick forward: nose down
         roll = self.sticks[1] * tilt
         self._yaw_rate(dt)
         q = quat_from_euler(roll, pitch, self._yaw)
-        hover = p["MPC_THR_HOVER"]
         if mode in (Px4Mode.STABILIZED, Px4Mode.MANUAL):
             t = self.sticks[2]
             thrust = (p["MPC_MANTHR_MIN"] + (hover - p["MPC_MANTHR_MIN"]) * 2.0 * t if t < 0.5

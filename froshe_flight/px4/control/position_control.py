@@ -26,6 +26,7 @@ class PositionController:
     def __init__(self, params: Params, dt: float):
         self.params = params
         self.dt = dt
+        self.hover_thrust = params["MPC_THR_HOVER"]    # until the estimator's replaces it
         self.reset()
 
     def reset(self) -> None:
@@ -36,7 +37,6 @@ class PositionController:
         self.vel_dot = [0.0, 0.0, 0.0]
         self._v_prev = None
         self.yaw_sp = 0.0
-        self.hover_thrust = self.params["MPC_THR_HOVER"]
 
     def update_hover_thrust(self, hover: float) -> None:
         """Take a new hover thrust, moving the vertical integrator so that the thrust output
