@@ -20,6 +20,7 @@ import numpy as np
 from froshe_flight.px4.params import Params
 
 MAX_ROTORS = 8                                  # PX4's max_num_mc_motors
+_NONE = [False, False, False]
 _ROTOR_FIELDS = ("PX", "PY", "PZ", "AX", "AY", "AZ", "KM", "CT")
 
 
@@ -85,7 +86,10 @@ class ControlAllocator:
                     scales[col] = k
         self.mix = mix
         # allocated control in the normalised units of the setpoint: diag(scale) * B * u
-        self._allocated = (np.diag(scales) @ usable).tolist()
+        allocated = np.diag(scales) @ usable
+        self._allocated = allocated.tolist()
+        # full rank: whatever fits in [0, 1] is allocated exactly (nothing to report)
+        self._exact = bool(self.n) and np.allclose(allocated @ mix, np.eye(4), atol=1e-9)
         self._roll = mix[:, 0].tolist()
         self._pitch = mix[:, 1].tolist()
         self._yaw = mix[:, 2].tolist()
@@ -115,7 +119,13 @@ class ControlAllocator:
         u = [r[i] * roll + p[i] * pitch + t[i] * thrust + y[i] * yaw for i in range(self.n)]
         self.saturated = False
         if min(u) >= 0.0 and max(u) <= 1.0:   # the common case: nothing saturates
-            self._status((roll, pitch, yaw, thrust), u)
+            if not self._exact:
+                self._status((roll, pitch, yaw, thrust), u)
+            elif self.saturation_positive != _NONE or self.saturation_negative != _NONE or \
+                    any(self.unallocated):
+                self.unallocated = [0.0, 0.0, 0.0, 0.0]
+                self.saturation_positive = [False, False, False]
+                self.saturation_negative = [False, False, False]
             return u
         u = [r[i] * roll + p[i] * pitch + t[i] * thrust for i in range(self.n)]
         _desaturate(u, t, 0.0, 1.0)
@@ -138,8 +148,10 @@ class ControlAllocator:
         saturated (in the sign of what is missing) unless the whole torque was achieved."""
         un = self.unallocated
         for j in range(4):
-            row = self._allocated[j]
-            un[j] = setpoint[j] - sum(row[i] * u[i] for i in range(self.n))
+            row, x = self._allocated[j], setpoint[j]
+            for i in range(self.n):
+                x -= row[i] * u[i]
+            un[j] = x
         achieved = un[0] * un[0] + un[1] * un[1] + un[2] * un[2] < 1e-6
         for j in range(3):
             self.saturation_positive[j] = not achieved and un[j] > 1e-7
