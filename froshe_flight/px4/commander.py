@@ -346,7 +346,7 @@ class Commander:
     def update(self) -> None:
         v = self.fc
         self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
-        self.battery.update(v.rotor_thrust if v.armed else (), self.dt)
+        self.battery.update(v.esc_thrust_fractions() if v.armed else (), self.dt)
         if self.home is None and not v.armed and v.ekf.status.converged:
             self._set_home_here()
             self.say(INFO, "Home position set")

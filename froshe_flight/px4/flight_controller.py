@@ -133,6 +133,17 @@ class FlightController:
         return self.ekf.p[2] > self.ground_down_m - 0.15 and self.thrust_sp < \
             self.position_control.hover_thrust and self.ekf.v[2] > -0.2
 
+    def esc_thrust_fractions(self) -> list[float]:
+        """Fraction of full thrust each rotor makes at its ESC output, (omega / MAX)^2 with
+        omega = SIM_GZ_EC_MIN + (MAX - MIN) u: the simulated pack's load (the mixer's own
+        thrust model is linear in u, the rotor's is not)."""
+        p, out = self.params, []
+        for i, u in enumerate(self.motor_commands):
+            lo, hi = p[f"SIM_GZ_EC_MIN{i + 1}"], p[f"SIM_GZ_EC_MAX{i + 1}"]
+            w = 0.0 if u != u or hi <= 0 else (lo + (hi - lo) * u) / hi
+            out.append(w * w)
+        return out
+
     def _publish(self, commands: list[float]) -> None:
         self.motor_commands = commands
         self.outputs_seq += 1
