@@ -351,7 +351,7 @@ class Commander:
     def update(self) -> None:
         v = self.fc
         self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
-        self.battery.update(v.rotor_thrust if v.armed else (), self.dt)
+        self.battery.update(v.esc_thrust_fractions() if v.armed else (), self.dt)
         if self.home is None and not v.armed and v.ekf.status.converged:
             self._set_home_here()
             self.say(INFO, "Home position set")
@@ -370,7 +370,8 @@ class Commander:
         if self.mode == Px4Mode.POSCTL and self.params["COM_RC_IN_MODE"] != 4:
             return self.manual.position_setpoint(self._pos(), self._yaw(), self.dt)
         if self.mode in (Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL):
-            self.manual_target = self.manual.attitude_target(self.mode, self.fc.ekf.v, self.dt)
+            self.manual_target = self.manual.attitude_target(self.mode, self.fc.ekf.v, self.dt,
+                                                              self.fc.hover_thrust)
             return Setpoint(position=tuple(self._pos()))           # unused: attitude flies
         if self.mode == Px4Mode.ACRO:
             self.manual_target = self.manual.rate_target()
