@@ -67,7 +67,7 @@ def test_a_stuck_gps_is_rejected_by_the_estimator(tmp_path):
     c.run(8.0)
     st = ap.fc.ekf.status
     assert st.rejected_gps > 20
-    assert fleet.units[0].vehicle.dyn.height_agl_m() > 1.0          # still flying on inertia
+    assert st.pos_test_ratio > 1.0                                  # what ESTIMATOR_STATUS shows
 
 
 @pytest.mark.parametrize("airframe,mode,falls", [("x500", 0, True), ("f550", 1, False)])

@@ -272,13 +272,16 @@ class Ekf:
     def _fuse_rows(self, rows) -> None:
         P, pr, st = self.P, self.params, self.status
         keep = []
-        ratios: dict[str, float] = {}
+        ratios: dict[str, float] = {}              # the largest test ratio of each aid source
         for residual, idx, sign, var, src in rows:
             gate = pr[self._GATES[src]] if src in self._GATES else 5.0
             ratio = residual * residual / (gate * gate * (P[idx, idx] + var))
-            if src in self._RATIO:
-                ratios[src] = max(ratios.get(src, 0.0), ratio)
-            if ratio > 1.0 and src != "fake":
+            ratios[src] = max(ratios.get(src, 0.0), ratio)
+        failed = {src for src, ratio in ratios.items() if ratio > 1.0}
+        for residual, idx, sign, var, src in rows:
+            # EKF2 gates each aid source as a whole: GNSS velocity (3 axes) and horizontal
+            # position (2 axes) are rejected together when any axis fails
+            if src in failed and src != "fake":
                 if src.startswith("gps"):
                     st.rejected_gps += 1
                 elif src == "baro":
@@ -286,7 +289,8 @@ class Ekf:
                 continue
             keep.append((residual, idx, sign, var))
         for src, ratio in ratios.items():
-            setattr(st, self._RATIO[src], ratio)
+            if src in self._RATIO:
+                setattr(st, self._RATIO[src], ratio)
         if not keep:
             return
         H = np.zeros((len(keep), 15))
