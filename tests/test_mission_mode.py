@@ -110,10 +110,12 @@ def test_mission_messages_jump_current_item_and_persistence(tmp_path):
     assert landed_at is not None                                  # landed and auto-disarmed
     # takeoff, speed, wp, wp, jump, wp, wp (jump taken once), jump (spent), land
     assert reached == [0, 1, 2, 3, 4, 2, 3, 4, 5], reached
-    # DO_CHANGE_SPEED 2 m/s (MPC_XY_CRUISE is 5); the carrot-following overshoot is issue 17s
+    # DO_CHANGE_SPEED 2 m/s (MPC_XY_CRUISE is 5), flown on the jerk-limited trajectory
     assert 1.8 < max(speeds) < 3.0
     n, e, _ = fleet.units[0].vehicle.truth_position_ned()
-    assert math.hypot(n - 5.0, e - 5.0) < 1.0                     # landed at the last waypoint
+    # the land item (lat/lon 0/0: here) lands where the vehicle is when the last waypoint is
+    # accepted, inside its NAV_ACC_RAD of 2 m (PX4's mission_block acceptance)
+    assert math.hypot(n - 5.0, e - 5.0) < ap.params["NAV_ACC_RAD"] + 0.3
     final = c.wait_for("MISSION_CURRENT", 1.5)
     assert final.mission_state == M.MISSION_STATE_COMPLETE
     fleet.close()

@@ -64,7 +64,9 @@ def test_a_stuck_gps_is_rejected_by_the_estimator(tmp_path):
     north = lat + 8.0 / 111_320.0
     assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, north, lon, alt).result == \
         M.MAV_RESULT_ACCEPTED
-    c.run(8.0)
+    # the jerk-limited Hold trajectory leaves the stuck fix at up to 3.3 m/s (PX4's profile for
+    # 8 m): past the gate within 3 s, while the estimate that no fix corrects still holds it up
+    c.run(3.0)
     st = ap.fc.ekf.status
     assert st.rejected_gps > 20
     assert fleet.units[0].vehicle.dyn.height_agl_m() > 1.0          # still flying on inertia

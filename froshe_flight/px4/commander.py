@@ -269,7 +269,9 @@ class Commander:
         if mode != self.mode:
             self.say(INFO, f"Mode: {mode.label}")
         self.mode = mode
-        self.navigator.enter(mode, self._pos(), self._yaw(), self.home_ned(), target)
+        last = None if self.landed else self.fc.setpoint     # on the ground: start at rest
+        self.navigator.enter(mode, self._pos(), self._yaw(), self.home_ned(), target,
+                             velocity=None if self.landed else self.fc.ekf.v, last=last)
         if mode in MANUAL_INPUT_MODES:
             self.manual.enter(self._pos(), self._yaw())
 

@@ -94,6 +94,16 @@ class Mission:
             self.current += 1
         return None
 
+    def peek_next_position(self):
+        """The position item after the current one, if the mission flies straight on to it
+        (no DO_JUMP between, which is only known when taken): PX4's triplet 'next'."""
+        for it in self.items[self.current + 1:]:
+            if it.command in _NAV_POSITION:
+                return it
+            if it.command in (M.MAV_CMD_DO_JUMP, M.MAV_CMD_NAV_RETURN_TO_LAUNCH):
+                return None
+        return None
+
     def item_reached(self) -> None:
         self.reached = self.current
         self.current += 1

@@ -1,18 +1,26 @@
 """Setpoints for the autonomous modes: take-off, hold, land, return, reposition, mission.
 
-A carrot moves towards each target at the mode's speed (MPC_XY_CRUISE, MPC_Z_V_AUTO_*,
-MPC_TKO_SPEED, MPC_LAND_SPEED) and the position controller follows it with the carrot's
-velocity as feed-forward, the way PX4's navigator feeds mc_pos_control.
+The navigator keeps each mode's logic (phases, acceptance, mission items) and hands its
+waypoint triplet (previous, target, next) to a jerk-limited trajectory generator, as PX4's
+navigator feeds FlightTaskAuto: position, velocity and acceleration feed-forward of every
+auto setpoint come from PositionSmoothing under MPC_JERK_AUTO, MPC_ACC_HOR, MPC_XY_CRUISE,
+MPC_Z_V_AUTO_*, MPC_ACC_UP/DOWN_MAX and the corner speed of the next waypoint; the heading
+is slewed at MPC_YAWRAUTO_MAX (FlightTaskAuto::_limitYawRate).
 """
 from __future__ import annotations
 
 import enum
 import math
 
+from froshe_flight.frames import G_M_S2
 from froshe_flight.px4.mission import Mission
 from froshe_flight.px4.modes import Px4Mode
+from froshe_flight.px4.motion_planning import Limits, PositionSmoothing, TrajectorySetpoint
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.topics import NAN, Setpoint
+
+BRAKE_FACTOR = 1.3        # FlightTaskAuto: emergency braking beyond 1.3 x the speed limits
+YAW_RATE_TAU_S = 0.2      # FlightTaskAuto: low-pass of the yaw-rate feed-forward
 
 
 class RtlPhase(enum.Enum):
@@ -23,13 +31,23 @@ class RtlPhase(enum.Enum):
     LAND = "land"
 
 
+def _interpolate(x: float, x0: float, x1: float, y0: float, y1: float) -> float:
+    if x <= x0:
+        return y0
+    if x >= x1:
+        return y1
+    return y0 + (x - x0) / (x1 - x0) * (y1 - y0)
+
+
 class Navigator:
     def __init__(self, params: Params, dt: float):
         self.params = params
         self.dt = dt
         self.mode: Px4Mode | None = None
-        self.carrot = [0.0, 0.0, 0.0]
         self.target = [0.0, 0.0, 0.0]
+        self.previous = (0.0, 0.0, 0.0)           # the triplet's previous waypoint
+        self.next: tuple | None = None            # ... and its next (None: stop at target)
+        self.acceptance_m: float | None = None    # the target's acceptance radius
         self.yaw = 0.0
         self.cruise_m_s: float | None = None       # DO_CHANGE_SPEED override
         self.rtl_phase = RtlPhase.CLIMB
@@ -43,14 +61,30 @@ class Navigator:
         self._step = None
         self._climb: list | None = None
         self._held_s = 0.0
+        self.home = (0.0, 0.0, 0.0)
+        self.traj = PositionSmoothing(self._limits())
+        self._unsmoothed_z = 0.0                  # last unsmoothed vertical velocity (up < 0)
+        self._braking = False
+        self._yaw_sp_prev = NAN
+        self._yaw_rate_ff = 0.0
+        self.last: TrajectorySetpoint | None = None
 
-    def enter(self, mode: Px4Mode, pos, yaw: float, home_ned, target=None) -> None:
-        """Start `mode` from the current estimate; `target` (n, e, d) for take-off/reposition."""
+    @property
+    def carrot(self):
+        """The trajectory's current position (the setpoint the controller tracks)."""
+        return list(self.traj.position)
+
+    def enter(self, mode: Px4Mode, pos, yaw: float, home_ned, target=None, velocity=None,
+              last: Setpoint | None = None) -> None:
+        """Start `mode` from the current estimate; `target` (n, e, d) for take-off/reposition.
+
+        The trajectory starts from the last setpoint flown (`last`; its NaN parts from the
+        estimate `pos`/`velocity`, acceleration 0), as FlightTaskAuto::activate."""
         self.mode = mode
         self.home = tuple(home_ned)
-        self.carrot = list(pos)
         self.yaw = yaw if math.isfinite(yaw) else 0.0
         self.target = list(target) if target is not None else list(pos)
+        self.previous, self.next, self.acceptance_m = tuple(pos), None, None
         self.takeoff_done = False
         self._step, self._climb, self.request = None, None, None
         if mode == Px4Mode.AUTO_RTL:
@@ -58,43 +92,115 @@ class Navigator:
             up = max(self.params["RTL_RETURN_ALT"], self.home[2] - pos[2])
             self.target = [pos[0], pos[1], self.home[2] - up]
         self._phase_t = 0.0
+        vel = tuple(velocity) if velocity is not None else (0.0, 0.0, 0.0)
+        sp_p, sp_v, sp_a = (last.position, last.velocity, last.acceleration) if last else \
+            ((NAN,) * 3, (NAN,) * 3, (NAN,) * 3)
+        pick = lambda v, fallback: v if math.isfinite(v) else fallback
+        self.traj.reset([pick(a, 0.0) for a in sp_a], [pick(v, f) for v, f in zip(sp_v, vel)],
+                        [pick(p, f) for p, f in zip(sp_p, pos)])
+        self._braking = False
+        self._yaw_sp_prev = last.yaw if last is not None and math.isfinite(last.yaw) else yaw
+        self._yaw_rate_ff = 0.0
+        self._update_limits(pos, takeoff=False)
 
     def reposition(self, target, yaw: float | None = None) -> None:
+        """A new Hold target: PX4 flies it from here (previous = the trajectory's position)."""
+        self.previous = self.traj.position
         self.target = list(target)
+        self.next = None
         if yaw is not None and math.isfinite(yaw):
             self.yaw = yaw
+
+    def _set_target(self, target, nxt=None, acceptance_m: float | None = None) -> None:
+        """Fly on to `target`: the target flown so far becomes the triplet's previous."""
+        self.previous = tuple(self.target)
+        self.target = list(target)
+        self.next = tuple(nxt) if nxt is not None else None
+        self.acceptance_m = acceptance_m
 
     def _speed_xy(self) -> float:
         return self.cruise_m_s if self.cruise_m_s else self.params["MPC_XY_CRUISE"]
 
-    def _advance(self, v_xy: float, v_up: float, v_down: float):
-        """Move the carrot towards the target; returns its velocity (feed-forward)."""
-        c, t, dt = self.carrot, self.target, self.dt
-        dn, de = t[0] - c[0], t[1] - c[1]
-        dist = math.hypot(dn, de)
-        step = v_xy * dt
-        vel = [0.0, 0.0, 0.0]
-        if dist > step:
-            c[0] += dn / dist * step
-            c[1] += de / dist * step
-            vel[0], vel[1] = dn / dist * v_xy, de / dist * v_xy
+    # --- the trajectory generator -------------------------------------------------------------
+    def _limits(self) -> Limits:
+        p = self.params
+        acceptance = p["NAV_ACC_RAD"] if self.acceptance_m is None else self.acceptance_m
+        return Limits(jerk=p["MPC_JERK_AUTO"], accel_xy=p["MPC_ACC_HOR"],
+                      vel_xy=p["MPC_XY_VEL_MAX"], cruise=min(self._speed_xy(), p["MPC_XY_VEL_MAX"]),
+                      acceptance_m=acceptance, alt_acceptance_m=p["NAV_MC_ALT_RAD"],
+                      corner_gain=p["MPC_XY_TRAJ_P"], max_error_xy=p["MPC_XY_ERR_MAX"],
+                      max_error_z=p["MPC_Z_ERR_MAX"])
+
+    def _update_limits(self, pos, takeoff: bool) -> None:
+        """FlightTaskAuto::_updateTrajConstraints: horizontal limits, and the vertical ones of
+        the way the last set-point pointed (up / down), the take-off ramp near the ground."""
+        p, traj = self.params, self.traj
+        traj.set_limits(self._limits())
+        if self._braking:                     # 1 g in 1 s on every axis to stop
+            for ax in traj.axes:
+                ax.max_accel, ax.max_jerk = G_M_S2, G_M_S2
+            traj.axes[2].max_vel = max(p["MPC_Z_V_AUTO_UP"], p["MPC_Z_V_AUTO_DN"])
+        elif self._unsmoothed_z < 0.0:        # climbing
+            accel, vel = p["MPC_ACC_UP_MAX"], p["MPC_Z_V_AUTO_UP"]
+            if takeoff and self.home[2] - pos[2] < p["MPC_LAND_ALT1"]:
+                vel = p["MPC_TKO_SPEED"]
+                if p["MPC_TKO_RAMP_T"] > 0:
+                    accel = min(accel, p["MPC_TKO_SPEED"] / p["MPC_TKO_RAMP_T"])
+                traj.axes[2].set_state(pos=pos[2])   # climb from where the vehicle is
+            traj.set_vertical(accel, vel)
         else:
-            c[0], c[1] = t[0], t[1]
-        dd = t[2] - c[2]
-        vz = v_down if dd > 0 else v_up
-        if abs(dd) > vz * dt:
-            c[2] += math.copysign(vz * dt, dd)
-            vel[2] = math.copysign(vz, dd)
-        else:
-            c[2] = t[2]
-        return vel
+            traj.set_vertical(p["MPC_ACC_DOWN_MAX"], p["MPC_Z_V_AUTO_DN"])
+
+    def _check_braking(self) -> None:
+        p, (vn, ve, vd) = self.params, self.traj.velocity
+        if not self._braking:
+            self._braking = vd > BRAKE_FACTOR * p["MPC_Z_VEL_MAX_DN"] or \
+                vd < -BRAKE_FACTOR * p["MPC_Z_VEL_MAX_UP"] or \
+                math.hypot(vn, ve) > BRAKE_FACTOR * p["MPC_XY_VEL_MAX"]
+        elif abs(vd) < 0.01 and math.hypot(vn, ve) <= 0.01:
+            self._braking = False
+
+    def _fly(self, pos, target=None, feedforward=(NAN, NAN, NAN), takeoff: bool = False,
+             single: bool = False, stop: bool = False) -> TrajectorySetpoint:
+        """One generator cycle towards `target` (default: the mode's), after the triplet."""
+        target = tuple(self.target) if target is None else tuple(target)
+        nxt = self.next if self.next is not None else target
+        self._check_braking()
+        self._update_limits(pos, takeoff)
+        out = self.traj.update(pos, (self.previous, target, nxt), feedforward, self.dt,
+                               stop=stop or self._braking, single=single)
+        self._unsmoothed_z = out.unsmoothed_velocity[2]
+        self.last = out
+        return out
+
+    def _limited_yaw(self, yaw: float):
+        """(yaw, yaw-rate feed-forward) slewed at MPC_YAWRAUTO_MAX from the last setpoint."""
+        prev = self._yaw_sp_prev
+        if not (math.isfinite(yaw) and math.isfinite(prev)):
+            self._yaw_sp_prev = yaw
+            return yaw, NAN
+        step = math.radians(self.params["MPC_YAWRAUTO_MAX"]) * self.dt
+        d = max(-step, min(step, math.remainder(yaw - prev, 2 * math.pi)))
+        out = math.remainder(prev + d, 2 * math.pi)
+        alpha = self.dt / (self.dt + YAW_RATE_TAU_S)
+        self._yaw_rate_ff += alpha * (d / self.dt - self._yaw_rate_ff)
+        self._yaw_sp_prev = out
+        return out, self._yaw_rate_ff
+
+    def _setpoint(self, out: TrajectorySetpoint, free_z: bool = False) -> Setpoint:
+        yaw, yaw_rate = self._limited_yaw(self.yaw)
+        pos = out.position if not free_z else (out.position[0], out.position[1], NAN)
+        return Setpoint(position=tuple(pos), velocity=tuple(out.velocity),
+                        acceleration=tuple(out.acceleration), yaw=yaw, yaw_rate=yaw_rate)
 
     def _reached(self, pos, horizontal: bool = True, acceptance_m: float | None = None) -> bool:
+        """Within NAV_MC_ALT_RAD of the target's altitude (and the acceptance radius of its
+        position), wherever the trajectory is: PX4's mission_block acceptance."""
         p = self.params
         ok_z = abs(pos[2] - self.target[2]) < p["NAV_MC_ALT_RAD"]
         radius = p["NAV_ACC_RAD"] if acceptance_m is None else acceptance_m
         ok_xy = math.hypot(pos[0] - self.target[0], pos[1] - self.target[1]) < radius
-        return ok_z and (ok_xy or not horizontal) and self.carrot == self.target
+        return ok_z and (ok_xy or not horizontal)
 
     def update(self, pos, yaw: float = NAN) -> Setpoint:
         p, mode = self.params, self.mode
@@ -103,36 +209,44 @@ class Navigator:
         if mode == Px4Mode.ORBIT:
             return self._orbit(pos)
         if mode == Px4Mode.AUTO_TAKEOFF:
-            vel = self._advance(self._speed_xy(), p["MPC_TKO_SPEED"], p["MPC_Z_V_AUTO_DN"])
+            out = self._fly(pos, takeoff=True)
             # PX4 (mission_block.cpp): the take-off is reached once the vehicle is within
             # NAV_MC_ALT_RAD of its altitude, wherever the smoothed setpoint is
             self.takeoff_done = abs(pos[2] - self.target[2]) < p["NAV_MC_ALT_RAD"]
-        elif mode == Px4Mode.AUTO_LAND:
-            return self._land_setpoint()
-        elif mode == Px4Mode.AUTO_RTL:
+            return self._setpoint(out)
+        if mode == Px4Mode.AUTO_LAND:
+            return self._land_setpoint(pos)
+        if mode == Px4Mode.AUTO_RTL:
             return self._rtl(pos)
-        else:                                     # LOITER, POSCTL: hold / reposition
-            vel = self._advance(self._speed_xy(), p["MPC_Z_V_AUTO_UP"], p["MPC_Z_V_AUTO_DN"])
-        return Setpoint(position=tuple(self.carrot), velocity=tuple(vel), yaw=self.yaw)
+        return self._setpoint(self._fly(pos))      # LOITER, POSCTL: hold / reposition
 
-    def _land_setpoint(self) -> Setpoint:
-        return Setpoint(position=(self.carrot[0], self.carrot[1], NAN),
-                        velocity=(0.0, 0.0, self.params["MPC_LAND_SPEED"]), yaw=self.yaw)
+    def _land_setpoint(self, pos) -> Setpoint:
+        """FlightTaskAuto land: hold the land position, descend at MPC_Z_VEL_MAX_DN above
+        MPC_LAND_ALT1 down to MPC_LAND_SPEED below MPC_LAND_ALT2 (height above home: no
+        distance sensor, so no MPC_LAND_CRWL), the vertical speed smoothed like any other.
+        The height is left to the velocity loop (NaN): it winds down to touchdown."""
+        p = self.params
+        height = self.home[2] - pos[2]
+        speed = _interpolate(height, p["MPC_LAND_ALT2"], max(p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"]),
+                             p["MPC_LAND_SPEED"], p["MPC_Z_VEL_MAX_DN"])
+        out = self._fly(pos, target=(self.target[0], self.target[1], NAN),
+                        feedforward=(NAN, NAN, speed), single=True)
+        return self._setpoint(out, free_z=True)
 
     def _rtl(self, pos) -> Setpoint:
         p = self.params
         phase = self.rtl_phase
         if phase == RtlPhase.LAND:
-            return self._land_setpoint()
-        vel = self._advance(self._speed_xy(), p["MPC_Z_V_AUTO_UP"], p["MPC_Z_V_AUTO_DN"])
+            return self._land_setpoint(pos)
+        out = self._fly(pos)
         if self._reached(pos):
             if phase == RtlPhase.CLIMB:
                 self.rtl_phase = RtlPhase.RETURN
-                self.target = [self.home[0], self.home[1], self.target[2]]
+                self._set_target([self.home[0], self.home[1], self.target[2]])
             elif phase == RtlPhase.RETURN:
                 self.rtl_phase = RtlPhase.DESCEND
                 down = self.home[2] - min(p["RTL_DESCEND_ALT"], self.home[2] - self.target[2])
-                self.target = [self.home[0], self.home[1], down]
+                self._set_target([self.home[0], self.home[1], down])
             elif phase == RtlPhase.DESCEND:
                 self.rtl_phase = RtlPhase.LOITER
                 self._phase_t = 0.0
@@ -141,15 +255,29 @@ class Navigator:
                 delay = p["RTL_LAND_DELAY"]            # < 0: loiter over home, never land
                 if delay >= 0 and self._phase_t >= delay:
                     self.rtl_phase = RtlPhase.LAND
-        return Setpoint(position=tuple(self.carrot), velocity=tuple(vel), yaw=self.yaw)
+                    self.target = [self.home[0], self.home[1], self.target[2]]
+        return self._setpoint(out)
 
     # --- AUTO.MISSION ----------------------------------------------------------------------
     def _do_item(self, it) -> None:
         if it.command == 178:                                   # MAV_CMD_DO_CHANGE_SPEED
             self.cruise_m_s = it.param2 if it.param2 > 0 else None
 
-    def _hold(self) -> Setpoint:
-        return Setpoint(position=tuple(self.carrot), velocity=(0.0, 0.0, 0.0), yaw=self.yaw)
+    def _hold(self, pos) -> Setpoint:
+        return self._setpoint(self._fly(pos, stop=True))
+
+    def _next_target(self, step, pos):
+        """The triplet's next: the following position item, when this one is flown through
+        (no hold, no landing, not unlimited), as PX4's mission sets it."""
+        if step.hold_s > 0 or step.land or step.forever:
+            return None
+        it = self.mission.peek_next_position()
+        if it is None or it.command == 21:                      # NAV_LAND: stops there
+            return None
+        geo = self.geo
+        here = geo.global_position() or (0.0, 0.0, 0.0)
+        return self.mission.step_for(it, geo.local_from_global, geo.home.alt_m, pos,
+                                     here[:2]).target
 
     def _mission(self, pos, yaw: float) -> Setpoint:
         p, m = self.params, self.mission
@@ -159,11 +287,11 @@ class Navigator:
                 m.finished = True
                 self.request = Px4Mode.AUTO_LOITER
                 self.say(6, "Mission finished, loitering")
-                return self._hold()
+                return self._hold(pos)
             if it.command == 20:                                # NAV_RETURN_TO_LAUNCH
                 m.item_reached()
                 self.request = Px4Mode.AUTO_RTL
-                return self._hold()
+                return self._hold(pos)
             geo = self.geo
             here = geo.global_position() or (0.0, 0.0, 0.0)
             self._step = m.step_for(it, geo.local_from_global, geo.home.alt_m, pos, here[:2])
@@ -173,20 +301,23 @@ class Navigator:
             if self.landed:                                     # climb before flying off
                 up = max(p["MIS_TAKEOFF_ALT"], self.home[2] - self._step.target[2])
                 self._climb = [pos[0], pos[1], self.home[2] - up]
-            self.target = list(self._climb or self._step.target)
+            if self._climb is not None:
+                self._set_target(self._climb)
+            else:
+                self._set_target(self._step.target, self._next_target(self._step, pos),
+                                 self._step.acceptance_m)
         step = self._step
         if self._climb is not None:
-            vel = self._advance(self._speed_xy(), p["MPC_TKO_SPEED"], p["MPC_Z_V_AUTO_DN"])
+            out = self._fly(pos, takeoff=True)
             if self._reached(pos, horizontal=False):
                 self._climb = None
-                self.target = list(step.target)
-            return Setpoint(position=tuple(self.carrot), velocity=tuple(vel), yaw=self.yaw)
-        vel = self._advance(self._speed_xy(), p["MPC_Z_V_AUTO_UP"], p["MPC_Z_V_AUTO_DN"])
-        over = self.carrot == self.target and math.hypot(
-            pos[0] - self.target[0], pos[1] - self.target[1]) < step.acceptance_m
+                self._set_target(step.target, self._next_target(step, pos), step.acceptance_m)
+            return self._setpoint(out)
+        over = math.hypot(pos[0] - self.target[0], pos[1] - self.target[1]) < step.acceptance_m
         if step.land and (over or self._held_s < 0):
             self._held_s = -1.0                                 # descending: stay descending
-            return self._land_setpoint()
+            return self._land_setpoint(pos)
+        out = self._fly(pos)
         yaw_ok = not math.isfinite(step.yaw) or not math.isfinite(yaw) or \
             abs(math.remainder(yaw - step.yaw, 2 * math.pi)) < math.radians(p["MIS_YAW_ERR"])
         if not step.forever and yaw_ok and self._reached(pos, acceptance_m=step.acceptance_m):
@@ -194,7 +325,7 @@ class Navigator:
             if self._held_s >= step.hold_s:
                 m.item_reached()
                 self._step = None
-        return Setpoint(position=tuple(self.carrot), velocity=tuple(vel), yaw=self.yaw)
+        return self._setpoint(out)
 
     def mission_landed(self) -> None:
         """The land detector saw touchdown during a mission's NAV_LAND: that item is done."""
@@ -246,12 +377,13 @@ class Navigator:
         if self._orbit_approach:                      # perpendicular approach at cruise speed
             if self._orbit_target is None:
                 self._orbit_target = [pos[0] + (r - d) * un, pos[1] + (r - d) * ue, self._orbit_z]
-                self.target = list(self._orbit_target)
-            vel = self._advance(p["MPC_XY_CRUISE"], p["MPC_Z_V_AUTO_UP"], p["MPC_Z_V_AUTO_DN"])
+                self.previous, self.target, self.next = tuple(pos), list(self._orbit_target), None
+            out = self._fly(pos, single=True)
             self.yaw = math.atan2(-ue, -un)
-            if self.carrot == self.target and abs(r - d) < 0.3:
+            close = math.dist(out.position, self._orbit_target) < 0.3
+            if close and abs(r - d) < 0.3:
                 self._orbit_approach = False
-            return Setpoint(position=tuple(self.carrot), velocity=tuple(vel), yaw=self.yaw)
+            return self._setpoint(out)
         vn, ve = -ue * v + (r - d) * un, un * v + (r - d) * ue
         acc = (-un * v * v / r, -ue * v * v / r, NAN)
         behaviour = self._orbit_yaw
@@ -267,6 +399,7 @@ class Navigator:
             yaw = math.atan2(-ce, -cn)
         if math.isfinite(yaw):
             self.yaw = yaw
-        self.carrot = [pos[0], pos[1], self._orbit_z]
+        # the trajectory follows the circle, so leaving the orbit starts from its motion
+        self.traj.reset(acc[:2] + (0.0,), (vn, ve, 0.0), (pos[0], pos[1], self._orbit_z))
         return Setpoint(position=(NAN, NAN, self._orbit_z), velocity=(vn, ve, 0.0),
                         acceleration=acc, yaw=yaw, yaw_rate=yaw_rate)
