@@ -93,7 +93,13 @@ def test_refusals_get_px4_acks(tmp_path):
     n0, e0, _ = fleet.units[0].vehicle.truth_position_ned()
     assert c.wait_for("HEARTBEAT", 20.0, lambda m: m.custom_mode == HOLD.custom_mode)
     n, e, _ = fleet.units[0].vehicle.truth_position_ned()      # lat/lon 0: took off where it stood
-    assert math.hypot(n - n0, e - e0) < 0.3 and fleet.units[0].vehicle.dyn.height_agl_m() > 2.2
+    # Hold follows once within NAV_MC_ALT_RAD (0.8 m) of MIS_TAKEOFF_ALT (2.5 m), as PX4's
+    # take-off: the jerk-limited climb is still braking into its last metre there
+    params = fleet.autopilots[0].params
+    assert math.hypot(n - n0, e - e0) < 0.3 and fleet.units[0].vehicle.dyn.height_agl_m() > \
+        params["MIS_TAKEOFF_ALT"] - params["NAV_MC_ALT_RAD"]
+    c.run(4.0)                                                  # and holds the take-off height
+    assert abs(fleet.units[0].vehicle.dyn.height_agl_m() - params["MIS_TAKEOFF_ALT"]) < 0.3
 
 
 def test_arm_refused_without_gps_fix(tmp_path):

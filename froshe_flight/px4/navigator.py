@@ -69,11 +69,6 @@ class Navigator:
         self._yaw_rate_ff = 0.0
         self.last: TrajectorySetpoint | None = None
 
-    @property
-    def carrot(self):
-        """The trajectory's current position (the setpoint the controller tracks)."""
-        return list(self.traj.position)
-
     def enter(self, mode: Px4Mode, pos, yaw: float, home_ned, target=None, velocity=None,
               last: Setpoint | None = None) -> None:
         """Start `mode` from the current estimate; `target` (n, e, d) for take-off/reposition.
