@@ -93,7 +93,7 @@ def px4_cascade(reference, dt: float, seconds: float, params: Params):
 
 
 def offboard_step(seed: int) -> dict:
-    f, fig = fly_pattern("step", seed=seed)
+    f, _ = fly_pattern("step", seed=seed)
     track = f.recorder.array()
     t0, t1 = f.phases["step"]
     w = (track[:, 0] >= t0) & (track[:, 0] <= t1)

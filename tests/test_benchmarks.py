@@ -76,3 +76,17 @@ def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
     assert sum(libs.values()) < sum(row["wall_ms_per_sim_s"].values())
     printed = capsys.readouterr().out
     assert "RTF they allow" in printed and "RTF of the 2 runs" in printed
+
+
+def test_control_fidelity_px4_reference_of_the_offboard_step():
+    """PX4's cascade with its default gains on a point mass: the issue's ~1.5 s rise and
+    ~8 % overshoot for a 10 m offboard step, tilt up to (not past) MPC_TILTMAX_AIR."""
+    import numpy as np
+    from froshe_flight.px4.params import Params
+    cf = _load("control_fidelity")
+    params = Params()
+    t, pos, tilt, _ = cf.px4_cascade(lambda t: (np.array([10.0, 0.0]), np.zeros(2)), 0.004,
+                                     15.0, params)
+    fig = cf.step_figures(t, pos[:, 0], 10.0, tilt)
+    assert 1.3 < fig["rise_10_90_s"] < 1.5 and 7.0 < fig["overshoot_pct"] < 10.0
+    assert 40.0 < fig["max_tilt_deg"] <= params["MPC_TILTMAX_AIR"]

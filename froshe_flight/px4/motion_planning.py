@@ -275,7 +275,6 @@ class PositionSmoothing:
         """Cruise, or slower: stop at the end of the triplet, take its corner at the arc
         speed (MPC_XY_TRAJ_P * MPC_ACC_HOR lateral, NAV_ACC_RAD radius), both reachable
         from here within the acceleration and jerk limits."""
-        lim = self.limits
         pts = [self.position, waypoints[1], waypoints[2]]
         speed = 0.0
         for i in (1, 0):            # from the last leg back to here
