@@ -81,7 +81,6 @@ def px4_cascade(reference, dt: float, seconds: float, params: Params):
             a_sp *= a_max / n
         else:
             integ += vi * err * dt                            # anti-windup: hold when saturated
-        acc_prev = acc.copy()
         acc += (a_sp - acc) * (dt / tau)                       # attitude loop: first-order lag
         vel_prev = vel.copy()
         vel = vel + acc * dt

@@ -24,7 +24,6 @@ def declination_rad(lat_deg: float, lon_deg: float) -> float:
     """Bilinear interpolation of the four grid corners around the position."""
     table, res, lat0, lon0 = _table()
     lat_max = lat0 + res * (len(table) - 1)
-    lon_max = lon0 + res * (len(table[0]) - 1)
     lat = min(max(lat_deg, lat0), lat_max)
     lon = (lon_deg - lon0) % 360.0 + lon0                       # wrap into [lon0, lon0 + 360)
     i = min(int((lat - lat0) // res), len(table) - 2)

@@ -364,7 +364,6 @@ class Navigator:
         self._orbit_initial_yaw = self.yaw
 
     def _orbit(self, pos) -> Setpoint:
-        p = self.params
         cn, ce = pos[0] - self._orbit_c[0], pos[1] - self._orbit_c[1]
         d = math.hypot(cn, ce)
         un, ue = (cn / d, ce / d) if d > 1e-6 else (1.0, 0.0)
