@@ -29,8 +29,8 @@ DEFAULT_HOME = (47.397742, 8.545594, 488.0)      # PX4 SITL's default home (Zuri
 
 class _WorldSensors:
     """The SensorBus of a simulated vehicle: each sample is taken from JSBSim truth, unless
-    a failure is injected (off: nothing; stuck: the last sample again; wrong GPS: 100 m
-    north), as PX4 SITL's sensor simulators do."""
+    a failure is injected (off: nothing; stuck: the last sample again, its time stamp
+    included, as PX4 SITL's failure injection repeats it; wrong GPS: 100 m north)."""
 
     WRONG_GPS_NORTH_M = 100.0
 
@@ -62,8 +62,6 @@ class _WorldSensors:
         if fix is None or not self.failures.failures:
             return fix
         state = self.failures.state(M.FAILURE_UNIT_SENSOR_GPS)
-        if state == STUCK:
-            return dataclasses.replace(fix, time_us=time_us)
         if state == WRONG:
             return dataclasses.replace(fix, lat_deg=fix.lat_deg + self.WRONG_GPS_NORTH_M / 111_320.0)
         return fix

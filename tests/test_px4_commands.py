@@ -55,21 +55,25 @@ def test_gps_off_stops_aiding_and_the_commander_lands(tmp_path):
     assert fleet.units[0].vehicle.dyn.height_agl_m() < 0.3
 
 
-def test_a_stuck_gps_is_rejected_by_the_estimator(tmp_path):
-    """A stuck receiver repeats one fix: once the vehicle flies away from it the estimator
-    rejects the fixes at its innovation gate (counted, as ESTIMATOR_STATUS reports them)."""
+def test_a_stuck_gps_feeds_the_estimator_nothing_and_the_position_failsafe_lands(tmp_path):
+    """PX4 SITL's stuck GPS repeats its last fix, time stamp included; EKF2 takes only fixes
+    newer than the last, so the filter dead-reckons (height held on the barometer) and after
+    EKF2_NOAID_TOUT the position-loss failsafe lands where it is."""
     fleet, ap, c = _hover(tmp_path, SYS_FAILURE_EN=1)
     assert _inject(c, GPS, STUCK) == M.MAV_RESULT_ACCEPTED
     lat, lon, alt = ap.commander.global_position()
     north = lat + 8.0 / 111_320.0
     assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, north, lon, alt).result == \
         M.MAV_RESULT_ACCEPTED
-    # the jerk-limited Hold trajectory leaves the stuck fix at up to 3.3 m/s (PX4's profile for
-    # 8 m): past the gate within 3 s, while the estimate that no fix corrects still holds it up
-    c.run(3.0)
-    st = ap.fc.ekf.status
-    assert st.rejected_gps > 20
-    assert st.pos_test_ratio > 1.0                                  # what ESTIMATOR_STATUS shows
+    vehicle, worst_height_error = fleet.units[0].vehicle, 0.0
+    for _ in range(8):
+        c.run(0.5)
+        worst_height_error = max(worst_height_error, abs(vehicle.truth_position_ned()[2] - ap.fc.ekf.p[2]))
+    assert ap.fc.ekf.status.rejected_gps == 0 and ap.fc.ekf.aiding_lost_us > 3_000_000
+    assert worst_height_error < 0.3 and vehicle.dyn.height_agl_m() > 1.5
+    got = c.run(4.0)                                            # EKF2_NOAID_TOUT 5 s passed
+    assert "Failsafe: no position estimate, landing" in [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    assert ap.commander.mode == Px4Mode.AUTO_LAND
 
 
 @pytest.mark.parametrize("airframe,mode,falls", [("x500", 0, True), ("f550", 1, False)])

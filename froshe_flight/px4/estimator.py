@@ -85,6 +85,7 @@ class Ekf:
         self._baro_ref: float | None = None
         self._gps_ok_since_us: int | None = None
         self._last_gps_us: int | None = None
+        self._gps_stamp_us: int | None = None      # sample time of the newest fix taken in
         self._time_us = 0
 
     # --- initialisation and prediction ---------------------------------------------------
@@ -209,6 +210,13 @@ class Ekf:
         its sensor's delay (EKF2_*_DELAY), for fusion when the delayed horizon reaches it."""
         pr, now = self.params, self._time_us
         obs = self._obs
+        if gps is not None:
+            # EKF2 (setGpsData) takes a fix only if it is newer than the last one: a receiver
+            # repeating an old fix (PX4 SITL's stuck GPS) feeds the filter nothing
+            if self._gps_stamp_us is not None and gps.time_us <= self._gps_stamp_us:
+                gps = None
+            else:
+                self._gps_stamp_us = gps.time_us
         for kind, data, delay in (("gps", gps, "EKF2_GPS_DELAY"), ("baro", baro, "EKF2_BARO_DELAY"),
                                   ("mag", mag, "EKF2_MAG_DELAY")):
             if data is not None:
