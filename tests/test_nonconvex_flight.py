@@ -45,7 +45,9 @@ def test_non_convex_area_flown_clean(tmp_path, world, shape, seed, strategy, n):
 def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallocated(tmp_path):
     """Vehicle 0's autopilot gets a fence 8 m inside the area (tighter than the mission's,
     which lies 2.886 m outside it): every approach to an edge trips GF_ACTION = Hold."""
-    world = generate("forest", 1600, seed=0, shape="L")
+    # 3600 m2: exploring lasts long enough for three trips of the fence (1600 m2 is explored
+    # in ~60 s, with two)
+    world = generate("forest", 3600, seed=0, shape="L")
     tight = np.asarray(Polygon(world.area).buffer(-8.0, join_style="mitre").exterior.coords)[:-1]
     log = []
 
@@ -56,8 +58,8 @@ def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallo
                 FenceShape(True, polygon_ned=[tuple(p) for p in tight - np.asarray(m.offset)])]
             m._tightened = True
 
-    rec = run_explore(ExploreOptions(world="forest", shape="L", seed=0, vehicles=3, out=tmp_path,
-                                     on_step=tighten, time_cap_s=600), log=log.append)
+    rec = run_explore(ExploreOptions(world="forest", area_m2=3600, shape="L", seed=0, vehicles=3,
+                                     out=tmp_path, on_step=tighten, time_cap_s=600), log=log.append)
     v0 = rec["vehicles"][0]
     assert [f[1:] for f in v0["failsafes"]] == [("AUTO.LOITER", "Geofence violated", "recover")] * 2 + \
         [("AUTO.LOITER", "Geofence violated", "land")]

@@ -94,8 +94,10 @@ def test_fuzzed_messages_never_stop_or_move_a_hovering_vehicle(hovering, msg):
         assert acks == []
     assert any(m.get_type() == "HEARTBEAT" for m in c.run(1.1))          # still streaming
     assert ap.commander.armed and ap.commander.mode == Px4Mode.AUTO_LOITER
+    # one hover serves every example: it wanders with the sensors' errors (hover RMS 0.05 m
+    # horizontal, 0.04 m vertical with biased GPS); a message that moved it would go further
     drift = np.linalg.norm(np.array(fleet.units[0].vehicle.truth_position_ned()) - hover)
-    assert drift < 0.2
+    assert drift < 0.3
 
 
 def test_every_command_of_any_parameters_is_answered_on_the_ground(tmp_path):
