@@ -22,10 +22,11 @@ _STEPS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
 # Obstacle inflation for planning and reachability: the X500's rotor tips reach 0.386 m
-# (vehicle_models/aircraft/x500/airframe.toml), plus 0.3 m for what the map and the tracking
-# miss -- a thin trunk's mapped cell lies up to a half cell diagonal (0.14 m) from its surface,
-# and the vehicle strays ~0.1 m off a turning path.
-INFLATE_M = 0.7
+# (vehicle_models/aircraft/x500/airframe.toml), plus what the map and the tracking miss -- a
+# thin trunk's mapped cell lies up to a half cell diagonal (0.14 m) from its surface, and on
+# PX4's cascade (offboard setpoints unsmoothed) the vehicle strays up to ~0.34 m off a
+# turning path (held-out 6400 m2 forest, 3 UAVs, seeds 10-19 at 0.7 m: closest 0.359 m).
+INFLATE_M = 0.9
 
 
 def inflated_occupancy(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:

@@ -87,7 +87,7 @@ def test_the_leg_out_of_an_inflated_trunk_is_not_a_blocked_path():
     planner, follower = PathPlanner(), TrajectoryFollower(1.0, 1.0)
     follower.set_path([(10.0, 10.7), (10.0, 14.0)])                    # starts 0.4 m off the trunk
     assert not planner.path_blocked(g, follower)
-    g2 = _forest_grid(trunks=(TRUNK, (10.0, 12.5)))
+    g2 = _forest_grid(trunks=(TRUNK, (10.0, 13.2)))
     assert planner.path_blocked(g2, follower)
 
 
