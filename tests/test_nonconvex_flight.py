@@ -43,12 +43,12 @@ def test_non_convex_area_flown_clean(tmp_path, world, shape, seed, strategy, n):
 
 
 def test_a_geofence_failsafe_is_recovered_twice_then_landed_and_its_batch_reallocated(tmp_path):
-    """Vehicle 0's autopilot gets a fence 8 m inside the area (tighter than the mission's,
+    """Vehicle 0's autopilot gets a fence 10 m inside the area (tighter than the mission's,
     which lies 2.886 m outside it): every approach to an edge trips GF_ACTION = Hold."""
     # 3600 m2: exploring lasts long enough for three trips of the fence (1600 m2 is explored
     # in ~60 s, with two)
     world = generate("forest", 3600, seed=0, shape="L")
-    tight = np.asarray(Polygon(world.area).buffer(-8.0, join_style="mitre").exterior.coords)[:-1]
+    tight = np.asarray(Polygon(world.area).buffer(-10.0, join_style="mitre").exterior.coords)[:-1]
     log = []
 
     def tighten(t, fleet, missions):
