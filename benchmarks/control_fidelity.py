@@ -34,9 +34,10 @@ from froshe_flight.track import columns
 STEP_M = 10.0
 
 
-def step_figures(t, x, target, tilt_rad=None, error=None) -> dict:
-    """Rise 10-90 %, overshoot, time to stay within 0.2 m, max tilt, tracking RMS."""
-    x0 = x[0]
+def step_figures(t, x, target, tilt_rad=None, error=None, start=None) -> dict:
+    """Rise 10-90 %, overshoot, time to stay within 0.2 m, max tilt, tracking RMS; progress
+    measured from `start` (default: the first sample)."""
+    x0 = x[0] if start is None else start
     frac = (x - x0) / (target - x0)
     rise = float(t[np.argmax(frac >= 0.9)] - t[np.argmax(frac >= 0.1)])
     outside = np.nonzero(np.abs(x - target) > 0.2)[0]
@@ -51,7 +52,8 @@ def step_figures(t, x, target, tilt_rad=None, error=None) -> dict:
     return out
 
 
-def _tilt(track) -> np.ndarray:
+def true_tilt(track) -> np.ndarray:
+    """True tilt of the body z axis from vertical, per track row."""
     roll, pitch = columns(track, "true_roll_rad", "true_pitch_rad").T
     return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
 
@@ -97,7 +99,7 @@ def offboard_step(seed: int) -> dict:
     t0, t1 = f.phases["step"]
     w = (track[:, 0] >= t0) & (track[:, 0] <= t1)
     n = columns(track, "true_n_m")[w, 0]
-    ours = step_figures(track[w, 0], n, n[0] + STEP_M, _tilt(track)[w])
+    ours = step_figures(track[w, 0], n, n[0] + STEP_M, true_tilt(track)[w])
     ours["duration_s"] = round(t1 - t0, 2)
     params = f.vehicle.params
     t, pos, tilt, _ = px4_cascade(lambda t: (np.array([STEP_M, 0.0]), np.zeros(2)),
@@ -142,7 +144,7 @@ def auto_goto(seed: int) -> dict:
     n = columns(track, "true_n_m")[w, 0]
     sp = columns(track, "sp_n_m", "sp_e_m")[w]
     true_ne = columns(track, "true_n_m", "true_e_m")[w]
-    ours = step_figures(track[w, 0], n, n0 + STEP_M, _tilt(track)[w],
+    ours = step_figures(track[w, 0], n, n0 + STEP_M, true_tilt(track)[w],
                         np.linalg.norm(true_ne - sp, axis=1))
     p = v.params
     lim = Limits(p["MPC_JERK_AUTO"], p["MPC_ACC_HOR"], p["MPC_XY_VEL_MAX"], p["MPC_XY_CRUISE"],
@@ -169,7 +171,7 @@ def square(seed: int) -> dict:
     t0, t1 = f.phases["square"]
     w = (track[:, 0] >= t0) & (track[:, 0] <= t1)
     ours = {"tracking_rms_m": round(fig["square"]["horizontal_rms_m"], 4),
-            "max_tilt_deg": round(math.degrees(float(_tilt(track)[w].max())), 2),
+            "max_tilt_deg": round(math.degrees(float(true_tilt(track)[w].max())), 2),
             "duration_s": round(t1 - t0, 2)}
     # the same 2 m/s polyline (position + velocity feed-forward), from its start, three laps
     corners = np.array([(0, 0), (10, 0), (10, 10), (0, 10), (0, 0)], float)

@@ -8,30 +8,29 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 
+from benchmarks.control_fidelity import STEP_M, step_figures, true_tilt
 from froshe_flight.fly import fly_pattern
 from froshe_flight.track import columns
 
 
-def step_figures(flight) -> dict:
+def step_response(flight) -> dict:
+    """control_fidelity's step figures, measured from the position before the step, and the
+    time to 90 %."""
     track = flight.recorder.array()
     t0, t1 = flight.phases["step"]
     w = (track[:, 0] >= t0) & (track[:, 0] <= t1)
     t = track[w, 0] - t0
-    n, roll, pitch = columns(track[w], "true_n_m", "true_roll_rad", "true_pitch_rad").T
-    n0 = columns(track[track[:, 0] < t0], "true_n_m")[-1, 0]
-    x = (n - n0) / 10.0                                           # progress, 1 = at target
-    t10, t90 = t[np.argmax(x >= 0.1)], t[np.argmax(x >= 0.9)]
-    off = np.nonzero(np.abs(n - n0 - 10.0) > 0.2)[0]
-    tilt = np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
-    return {"rise_10_90_s": round(float(t90 - t10), 3), "time_to_90pct_s": round(float(t90), 3),
-            "overshoot_pct": round(max(0.0, float(x.max() - 1.0)) * 100.0, 2),
-            "settle_0.2m_s": round(float(t[off[-1] + 1]) if len(off) and off[-1] + 1 < len(t)
-                                   else math.inf, 3),
-            "max_tilt_deg": round(float(tilt.max()), 2)}
+    n = columns(track, "true_n_m")
+    n0 = n[track[:, 0] < t0, 0][-1]
+    n = n[w, 0]
+    fig = step_figures(t, n, n0 + STEP_M, true_tilt(track)[w], start=n0)
+    t90 = float(t[np.argmax((n - n0) / STEP_M >= 0.9)])
+    return {"rise_10_90_s": fig["rise_10_90_s"], "time_to_90pct_s": round(t90, 3),
+            "overshoot_pct": fig["overshoot_pct"], "settle_0.2m_s": fig["settle_0.2m_s"],
+            "max_tilt_deg": fig["max_tilt_deg"]}
 
 
 def main(argv=None) -> int:
@@ -40,7 +39,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     flight, _ = fly_pattern("step", airframe=args.airframe, seed=args.seed)
-    print(json.dumps(step_figures(flight)))
+    print(json.dumps(step_response(flight)))
     return 0
 
 
