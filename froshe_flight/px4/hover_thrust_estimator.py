@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from froshe_flight.frames import G_M_S2
+from froshe_flight.px4.control.mathlib import clip
 from froshe_flight.px4.params import Params
 
 _NOISE_LEARNING_TAU_S = 2.0        # PX4's _noise_learning_time_constant
@@ -29,7 +30,7 @@ class HoverThrustEstimator:
     def reset(self) -> None:
         """Back to MPC_THR_HOVER with HTE_HT_ERR_INIT uncertainty (PX4 does this disarmed)."""
         pr = self.params
-        self.hover_thrust = clip_hover(pr["MPC_THR_HOVER"], 0.1, 0.9)
+        self.hover_thrust = clip(pr["MPC_THR_HOVER"], 0.1, 0.9)
         self.var = pr["HTE_HT_ERR_INIT"] ** 2
         self.acc_var = 5.0
         self.innov = self.innov_var = self.test_ratio = 0.0
@@ -63,7 +64,7 @@ class HoverThrustEstimator:
             ref = pr["MPC_THR_HOVER"]
             lo = min(max(ref - pr["HTE_THR_RANGE"], 0.0), 0.8)
             hi = min(max(ref + pr["HTE_THR_RANGE"], 0.2), 0.9)
-            self.hover_thrust = clip_hover(th + k * innov, lo, hi)
+            self.hover_thrust = clip(th + k * innov, lo, hi)
             self.var = min(max((1.0 - k * h) * self.var, 1e-10), 1.0)
             residual = acc_up - (G_M_S2 * thrust_up / self.hover_thrust - G_M_S2)
         elif abs(self._ratio_lpf) > 0.2:       # rejected for a while: re-learn
@@ -90,7 +91,3 @@ class HoverThrustEstimator:
         """Not armed and in the air: no estimate to fly on."""
         self.valid = False
         self._valid_since = None
-
-
-def clip_hover(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x

@@ -13,15 +13,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from froshe_flight.px4.control.mathlib import clip
+
 EPS = 1.1920929e-07            # float32 epsilon: PX4's thresholds are stated in it
 
 
 def _sign(x: float) -> int:
     return (x > 0) - (x < 0)
-
-
-def _clip(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
 
 
 class JerkLimitedAxis:
@@ -58,7 +56,7 @@ class JerkLimitedAxis:
     # --- planning --------------------------------------------------------------------------
     def plan(self, vel_sp: float) -> None:
         """Shortest jerk-limited profile from the current state to `vel_sp` (clamped)."""
-        self._vel_sp = _clip(vel_sp, -self.max_vel, self.max_vel)
+        self._vel_sp = clip(vel_sp, -self.max_vel, self.max_vel)
         self._t = 0.0
         self._start = (self.a, self.v, self.x)
         self.direction = self._direction()
@@ -288,7 +286,7 @@ class PositionSmoothing:
         if tn > 0.001 and tn >= lim.acceptance_m:
             alpha = _angle_xy((target[0] - start[0], target[1] - start[1]),
                               (target[0] - nxt[0], target[1] - nxt[1]))
-            alpha = _clip(alpha, 0.0, math.pi - EPS)
+            alpha = clip(alpha, 0.0, math.pi - EPS)
             turn = corner_speed(alpha, lim.corner_gain * lim.accel_xy, lim.acceptance_m)
             at_target = min(turn, exit_speed, lim.cruise)
         d = math.hypot(start[0] - target[0], start[1] - target[1])
@@ -302,7 +300,7 @@ class PositionSmoothing:
             h1 = math.hypot(target[0] - start[0], target[1] - start[1])
             h2 = math.hypot(nxt[0] - target[0], nxt[1] - target[1])
             alpha = _angle_xy((h1, target[2] - start[2]), (-h2, target[2] - nxt[2]))
-            alpha = _clip(alpha, 0.0, math.pi - EPS)
+            alpha = clip(alpha, 0.0, math.pi - EPS)
             arrive = min(corner_speed(alpha, z.max_accel, self.limits.alt_acceptance_m), z.max_vel)
         d = abs(target[2] - start[2])
         return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, d, arrive))
@@ -379,11 +377,11 @@ class PositionSmoothing:
         ex, ey = ax[0].x - position[0], ax[1].x - position[1]
         stretch_xy = 1.0
         if lim.max_error_xy > EPS and ex * ax[0].v + ey * ax[1].v >= 0.0:
-            stretch_xy = 1.0 - _clip(math.hypot(ex, ey) / lim.max_error_xy, 0.0, 1.0)
+            stretch_xy = 1.0 - clip(math.hypot(ex, ey) / lim.max_error_xy, 0.0, 1.0)
         ez = ax[2].x - position[2] if math.isfinite(position[2]) else 0.0
         stretch_z = 1.0
         if lim.max_error_z > EPS and ez * ax[2].v >= 0.0:
-            stretch_z = 1.0 - _clip(abs(ez) / lim.max_error_z, 0.0, 1.0)
+            stretch_z = 1.0 - clip(abs(ez) / lim.max_error_z, 0.0, 1.0)
         for a, v in zip(ax, vel_sp):
             a.plan(v)
         synchronise(ax)
@@ -400,4 +398,4 @@ def _angle_xy(u, v) -> float:
     nu, nv = math.hypot(*u), math.hypot(*v)
     if nu < EPS or nv < EPS:
         return math.acos(0.0)          # PX4: unit_or_zero gives a zero vector, acos(0)
-    return math.acos(_clip((u[0] * v[0] + u[1] * v[1]) / (nu * nv), -1.0, 1.0))
+    return math.acos(clip((u[0] * v[0] + u[1] * v[1]) / (nu * nv), -1.0, 1.0))
