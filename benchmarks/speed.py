@@ -41,37 +41,72 @@ def pin_one_core() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})   # one core, as targeted
 
 
-def _library_calls():
+LIBRARIES = ("jsbsim", "filterpy", "pymavlink")     # the libraries the product must use
+
+
+def _timed_calls():
+    """(part, owner, name): the entry points whose time is a part's. A part's figure is its
+    exclusive time: a call into another timed entry point counts for that one's part."""
     from pymavlink.dialects.v20 import common
 
     import froshe_flight.px4.estimator as estimation
     from froshe_flight.mavlink.dialect import mavlink as development
+    from froshe_flight.px4.autopilot import Autopilot
+    from froshe_flight.px4.estimator import Ekf
+    from froshe_flight.px4.flight_controller import FlightController
     from froshe_flight.sim.dynamics import JSBSimDynamics
-    # (library, owner of the entry point, its name): every call the product makes into them;
-    # pymavlink in both dialects (the autopilot's development, a mission computer's common)
+    from froshe_flight.sim.lidar import Lidar
+    from froshe_flight.sim.magnetic_field import WorldMagneticModel
+    from froshe_flight.sim.sensors import Barometer, Gps, Imu, Magnetometer
+    from ground_station.coordinator import Coordinator
+    from missions.mapping import OccupancyGrid
+    from missions.runner import Mission
     return (("jsbsim", JSBSimDynamics, "step"),
             ("filterpy", estimation, "kf_predict"), ("filterpy", estimation, "kf_update"),
             *(("pymavlink", d.MAVLink, name) for d in (development, common)
-              for name in ("send", "parse_buffer")))
+              for name in ("send", "parse_buffer")),
+            ("sensors", Imu, "sample"), ("sensors", Gps, "measure"), ("sensors", Gps, "sample"),
+            ("sensors", Barometer, "sample"), ("sensors", Magnetometer, "sample"),
+            ("pygeomag", WorldMagneticModel, "field_ned_gauss"),
+            ("estimator", Ekf, "propagate"), ("estimator", Ekf, "fuse"),
+            ("estimator", Ekf, "predict_covariance"),
+            ("flight control", FlightController, "step"),
+            ("autopilot", Autopilot, "update"), ("autopilot", Autopilot, "publish"),
+            ("autopilot", Autopilot, "publish_scan"),
+            ("lidar", Lidar, "scan"),
+            ("mission", Mission, "step"), ("mapping", OccupancyGrid, "insert_scan"),
+            ("ground station", Coordinator, "step"))
+
+
+def part_names() -> list[str]:
+    return list(dict.fromkeys(part for part, _, _ in _timed_calls()))
 
 
 @contextmanager
-def library_clock(spent: Counter):
-    """Add the wall time spent inside each library's entry points to `spent` (seconds)."""
-    calls = _library_calls()
-    originals = [(owner, name, getattr(owner, name)) for _, owner, name in calls]
+def part_clock(spent: Counter):
+    """Add each part's exclusive wall time (seconds) to `spent` while the block runs."""
+    calls = _timed_calls()
+    originals = [(owner, name, owner.__dict__[name]) for _, owner, name in calls]
+    stack = []                                   # [part, time inside nested timed calls]
+    clock = time.perf_counter
 
-    def timed(lib, fn):
+    def timed(part, fn):
         def call(*args, **kwargs):
-            t0 = time.perf_counter()
+            frame = [part, 0.0]
+            stack.append(frame)
+            t0 = clock()
             try:
                 return fn(*args, **kwargs)
             finally:
-                spent[lib] += time.perf_counter() - t0
+                dt = clock() - t0
+                stack.pop()
+                spent[part] += dt - frame[1]
+                if stack:
+                    stack[-1][1] += dt
         return call
 
-    for (lib, owner, name), (_, _, fn) in zip(calls, originals):
-        setattr(owner, name, timed(lib, fn))
+    for (part, owner, name), (_, _, fn) in zip(calls, originals):
+        setattr(owner, name, timed(part, fn))
     try:
         yield spent
     finally:
@@ -83,7 +118,7 @@ def measure_explore(n: int, area: float, seed: int) -> dict:
     """One `froshe explore` run: its wall split and the libraries' share, per simulated s."""
     from ground_station.explore import ExploreOptions, run_explore
 
-    with tempfile.TemporaryDirectory() as out, library_clock(Counter()) as spent:
+    with tempfile.TemporaryDirectory() as out, part_clock(Counter()) as spent:
         rec = run_explore(ExploreOptions(vehicles=n, area_m2=area, seed=seed, out=out, progress=True),
                           log=lambda s: None)
     f = rec["fleet"]
@@ -91,8 +126,9 @@ def measure_explore(n: int, area: float, seed: int) -> dict:
     return {"vehicles": n, "area_m2": area, "sim_time_s": sim_s, "wall_time_s": f["wall_time_s"],
             "real_time_factor": f["real_time_factor"], "target": TARGETS.get(n),
             "wall_ms_per_sim_s": {k: round(1000 * v / sim_s, 1) for k, v in f["wall_by_part_s"].items()},
-            "library_ms_per_sim_s": {lib: round(1000 * spent[lib] / sim_s, 1)
-                                     for lib in dict.fromkeys(lib for lib, _, _ in _library_calls())},
+            "library_ms_per_sim_s": {lib: round(1000 * spent[lib] / sim_s, 1) for lib in LIBRARIES},
+            "part_ms_per_sim_s": {part: round(1000 * spent[part] / sim_s, 1) for part in part_names()}
+            | {"other": round(1000 * (f["wall_time_s"] - sum(spent.values())) / sim_s, 1)},
             "exploration_time_s": f["exploration_time_s"]}
 
 
@@ -171,6 +207,12 @@ def explore_tables(rows: list[dict]) -> str:
         left = "" if r["target"] is None else f"{1000 / r['target'] - floor:6.1f} ({ours:.1f})"
         lines.append(f"{r['vehicles']:4d}   " + " | ".join(f"{v:6.1f}" for v in libs.values())
                      + f"  = {floor:6.1f}   {1000 / max(floor, 1e-9):14.1f}   {left}")
+    parts = list(rows[0]["part_ms_per_sim_s"])
+    lines.append(f"\n{'UAVs':>4s}   wall ms per simulated s, by part (each part's own time; "
+                 "other = the explore loop, vehicle glue, truth and pictures)")
+    lines.append(f"{'':4s}   " + " ".join(f"{p[:9]:>9s}" for p in parts))
+    for r in rows:
+        lines.append(f"{r['vehicles']:4d}   " + " ".join(f"{r['part_ms_per_sim_s'][p]:9.1f}" for p in parts))
     return "\n".join(lines)
 
 

@@ -74,6 +74,10 @@ def test_explore_speed_accounts_for_the_wall_time(tmp_path, capsys):
     libs = row["library_ms_per_sim_s"]                     # every library the stack must use ran
     assert set(libs) == {"jsbsim", "filterpy", "pymavlink"} and min(libs.values()) > 0
     assert sum(libs.values()) < sum(row["wall_ms_per_sim_s"].values())
+    parts = row["part_ms_per_sim_s"]                       # every timed part ran, and they add up
+    assert min(v for k, v in parts.items() if k != "other") > 0
+    assert sum(parts.values()) == pytest.approx(sum(row["wall_ms_per_sim_s"].values()), rel=0.02)
+    assert {k: parts[k] for k in libs} == libs
     printed = capsys.readouterr().out
     assert "RTF they allow" in printed and "RTF of the 2 runs" in printed
 
