@@ -2,10 +2,13 @@
 
 Quaternions are (w, x, y, z) tuples rotating body FRD vectors into NED (Hamilton product),
 as in PX4. Plain floats: these run every physics tick, where numpy call overhead dominates.
+Compiled kernels take the same laws over float64 arrays (`quat_to_dcm_into`).
 """
 from __future__ import annotations
 
 import math
+
+from froshe_flight.jit import kernel
 
 FT_M = 0.3048
 LBF_N = 4.4482216152605
@@ -95,6 +98,21 @@ def quat_to_dcm(q):
     return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
             (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
             (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+@kernel("void(float64[::1], float64[::1])")
+def quat_to_dcm_into(q, r):
+    """quat_to_dcm for compiled callers: q (4) -> r (9), the three rows one after another."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r[0] = 1 - 2 * (y * y + z * z)
+    r[1] = 2 * (x * y - w * z)
+    r[2] = 2 * (x * z + w * y)
+    r[3] = 2 * (x * y + w * z)
+    r[4] = 1 - 2 * (x * x + z * z)
+    r[5] = 2 * (y * z - w * x)
+    r[6] = 2 * (x * z - w * y)
+    r[7] = 2 * (y * z + w * x)
+    r[8] = 1 - 2 * (x * x + y * y)
 
 
 def rotate(r, v):

@@ -10,7 +10,9 @@ blends the output state toward the filter with a complementary filter (EKF2_TAU_
 this output predictor re-integrates the buffer from the corrected filter state after each
 correction: the same prediction without its lag, a few dozen samples per second here.
 Error state: [dtheta (NED), dv, dp, d_gyro_bias, d_accel_bias]; filterpy does the algebra.
-Noise figures are PX4's EKF2_* parameters.
+Noise figures are PX4's EKF2_* parameters. The per-sample work (strapdown integration, the
+horizon's advance through the IMU buffer, the transition matrix) is compiled kernels over
+float64 arrays, the buffer a preallocated array of rows: one kernel call per IMU interval.
 """
 from __future__ import annotations
 
@@ -23,14 +25,127 @@ from filterpy.kalman import predict as kf_predict
 from filterpy.kalman import update as kf_update
 
 from froshe_flight.frames import (G_M_S2, GeoOrigin, euler_from_quat, quat_from_euler,
-                                  quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm,
+                                  quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm_into,
                                   wrap_pi)
+from froshe_flight.jit import kernel
 from froshe_flight.px4.declination import declination_rad
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.topics import BaroSample, GpsFix
 
 _PX4_PREDICT_S = 0.01   # EKF2_PREDICT_US: PX4's noise figures are per 10 ms prediction step
-_I3 = np.eye(3)
+
+# A strapdown state is one float64 array: q (4), v (3), p (3) NED, R (9: body->NED rows).
+_NAV = 19
+# An IMU buffer row: sample time (us), delta angle (3), delta velocity (3, FRD), dt (s).
+_ROW = 8
+# Advancing the delayed horizon stops: reached its target, a measurement is due, buffer full.
+_REACHED, _DUE, _FULL = 0, 1, 2
+_NEVER_US = 1 << 62     # the instant of the next measurement when none is queued
+
+
+@kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], boolean)")
+def _strapdown(nav, bias, row, acc, accumulate):
+    """One IMU interval of strapdown integration of `nav` (bias = gyro, accel bias); with
+    `accumulate`, the NED delta velocity and dt are summed into acc (dv[3], dt_sum)."""
+    dt = row[7]
+    # body-frame delta rotation, second order in the delta angle (|dtheta| << 1 rad)
+    hx = (row[1] - bias[0] * dt) * 0.5
+    hy = (row[2] - bias[1] * dt) * 0.5
+    hz = (row[3] - bias[2] * dt) * 0.5
+    hw = 1.0 - 0.5 * (hx * hx + hy * hy + hz * hz)
+    w, x, y, z = nav[0], nav[1], nav[2], nav[3]
+    w, x, y, z = (w * hw - x * hx - y * hy - z * hz, w * hx + x * hw + y * hz - z * hy,
+                  w * hy - x * hz + y * hw + z * hx, w * hz + x * hy - y * hx + z * hw)
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    nav[0], nav[1], nav[2], nav[3] = w * n, x * n, y * n, z * n
+    quat_to_dcm_into(nav[0:4], nav[10:19])
+    fx, fy, fz = row[4] - bias[3] * dt, row[5] - bias[4] * dt, row[6] - bias[5] * dt
+    # NED delta velocity of the specific force, and its mean acceleration
+    a0 = (nav[10] * fx + nav[11] * fy + nav[12] * fz)
+    a1 = (nav[13] * fx + nav[14] * fy + nav[15] * fz)
+    a2 = (nav[16] * fx + nav[17] * fy + nav[18] * fz)
+    if accumulate:
+        acc[0] += a0
+        acc[1] += a1
+        acc[2] += a2
+        acc[3] += dt
+    a0, a1, a2 = a0 / dt, a1 / dt, a2 / dt
+    g2 = a2 + G_M_S2
+    nav[7] += (nav[4] + 0.5 * a0 * dt) * dt
+    nav[8] += (nav[5] + 0.5 * a1 * dt) * dt
+    nav[9] += (nav[6] + 0.5 * g2 * dt) * dt
+    nav[4] += a0 * dt
+    nav[5] += a1 * dt
+    nav[6] += g2 * dt
+
+
+@kernel("int64(float64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1], int64, "
+        "int64)")
+def _advance_horizon(flt, bias, acc, imu, ring, target_us, due_us):
+    """Integrate the filter state `flt` over the buffered IMU rows ring[0]:ring[1] up to
+    target_us, stopping when the delayed time ring[2] reaches due_us (a measurement's
+    instant). Returns _REACHED or _DUE."""
+    while True:
+        if due_us <= ring[2]:
+            return _DUE
+        i = ring[0]
+        if i == ring[1] or imu[i, 0] > target_us:
+            return _REACHED
+        _strapdown(flt, bias, imu[i], acc, True)
+        ring[2] = int(imu[i, 0])
+        ring[0] = i + 1
+
+
+@kernel("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], "
+        "int64[::1], int64, float64, float64, float64, float64, float64, float64, float64, int64, "
+        "int64)")
+def _propagate(out, flt, bias, acc, imu, ring, time_us, da0, da1, da2, dv0, dv1, dv2, dt,
+               target_us, due_us):
+    """Buffer an IMU interval, integrate the output state `out` over it, and advance the
+    filter's horizon (_advance_horizon). _FULL, with nothing done, if the buffer is full."""
+    head, tail = ring[0], ring[1]
+    if tail == imu.shape[0]:
+        if head == 0:
+            return _FULL
+        for i in range(head, tail):          # move the waiting rows to the front
+            imu[i - head, :] = imu[i, :]
+        tail -= head
+        ring[0], ring[1] = 0, tail
+    row = imu[tail]
+    row[0], row[1], row[2], row[3] = time_us, da0, da1, da2
+    row[4], row[5], row[6], row[7] = dv0, dv1, dv2, dt
+    ring[1] = tail + 1
+    _strapdown(out, bias, row, acc, False)
+    return _advance_horizon(flt, bias, acc, imu, ring, target_us, due_us)
+
+
+@kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], "
+        "int64[::1])")
+def _repredict(out, flt, bias, acc, imu, ring):
+    """The output state brought to now again: the filter state integrated over the rows
+    still waiting in the buffer."""
+    out[:] = flt
+    for i in range(ring[0], ring[1]):
+        _strapdown(out, bias, imu[i], acc, False)
+
+
+@kernel("float64(float64[:, ::1], float64[::1], float64[::1])")
+def _transition(F, flt, acc):
+    """Fill the error-state transition F for the interval the filter integrated since the
+    last prediction (acc: its NED delta velocity and length T) and restart acc; returns T."""
+    T = acc[3]
+    if T <= 0.0:
+        return T
+    for i in range(3):
+        for j in range(3):
+            F[i, 9 + j] = F[3 + i, 12 + j] = -flt[10 + 3 * i + j] * T
+    f0, f1, f2 = acc[0], acc[1], acc[2]
+    F[3, 0], F[3, 1], F[3, 2] = 0.0, f2, -f1
+    F[4, 0], F[4, 1], F[4, 2] = -f2, 0.0, f0
+    F[5, 0], F[5, 1], F[5, 2] = f1, -f0, 0.0
+    F[6, 3] = F[7, 4] = F[8, 5] = T
+    acc[:] = 0.0
+    return T
 
 
 @dataclass
@@ -58,28 +173,32 @@ class Ekf:
         self.params = params
         self.declination_lookup: float | None = None   # from the position, once GPS aids
         self.initialised = False
-        # output predictor: the estimate at the current time, which control flies on
+        # output predictor: the estimate at the current time, which control flies on; the
+        # kernels keep it in _out, published after each change as plain floats (q a tuple,
+        # v and p lists updated in place: callers may hold them)
+        self._out = np.zeros(_NAV)
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.v = [0.0, 0.0, 0.0]
         self.p = [0.0, 0.0, 0.0]
-        self.R = quat_to_dcm(self.q)
-        # the filter's state on the delayed horizon
-        self._q = self.q
-        self._v = [0.0, 0.0, 0.0]
-        self._p = [0.0, 0.0, 0.0]
-        self._R = self.R
+        self.R = self._out[10:19].reshape(3, 3)     # a view: always the current output
+        # the filter's state on the delayed horizon (views into one strapdown array)
+        self._flt = np.zeros(_NAV)
+        self._fq, self._fv, self._fp = self._flt[0:4], self._flt[4:7], self._flt[7:10]
+        self._bias = np.zeros(6)                    # gyro bias, accel bias (FRD)
         self.bg = [0.0, 0.0, 0.0]
         self.ba = [0.0, 0.0, 0.0]
-        self._imu: deque[tuple[int, tuple, tuple, float]] = deque()  # (time, dang, dvel, dt)
+        self._set_attitude(self.q, self._out)
+        self._set_attitude(self.q, self._flt)
+        # IMU samples waiting for the horizon: rows ring[0]:ring[1]; ring[2] the delayed time
+        self._imu = np.zeros((64, _ROW))
+        self._ring = np.zeros(3, dtype=np.int64)
         self._obs: deque[tuple[int, str, object]] = deque()          # (sample time, kind, data)
-        self._delayed_us = 0
         self.P = np.diag([0.1 ** 2] * 3 + [0.5 ** 2] * 3 + [0.5 ** 2] * 3
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
         self._x0 = np.zeros(15)
         self._F = np.eye(15)
         self._Q: dict[tuple, np.ndarray] = {}      # process noise by (T, EKF2 noise figures)
-        self._dv_ned = [0.0, 0.0, 0.0]
-        self._dt_sum = 0.0
+        self._acc = np.zeros(4)                    # NED delta velocity, dt since the last predict
         self.origin: GeoOrigin | None = None
         self.status = EstimatorStatus()
         self._baro_ref: float | None = None
@@ -88,16 +207,27 @@ class Ekf:
         self._gps_stamp_us: int | None = None      # sample time of the newest fix taken in
         self._time_us = 0
 
+    @staticmethod
+    def _set_attitude(q, nav: np.ndarray) -> None:
+        nav[0:4] = q
+        quat_to_dcm_into(nav[0:4], nav[10:19])
+
+    @property
+    def _delayed_us(self) -> int:
+        """The instant the filter state describes."""
+        return int(self._ring[2])
+
     # --- initialisation and prediction ---------------------------------------------------
     def initialise(self, accel, mag) -> None:
         """Level from the accelerometer, heading from the magnetometer (vehicle at rest)."""
         ax, ay, az = accel
         roll = math.atan2(-ay, -az)
         pitch = math.atan2(ax, math.hypot(ay, az))
-        self.q = self._q = quat_from_euler(roll, pitch, 0.0)
+        self._set_attitude(quat_from_euler(roll, pitch, 0.0), self._flt)
         yaw = self._mag_heading(mag)
-        self.q = self._q = quat_from_euler(roll, pitch, yaw)
-        self.R = self._R = quat_to_dcm(self.q)
+        self.q = quat_from_euler(roll, pitch, yaw)
+        self._set_attitude(self.q, self._flt)
+        self._set_attitude(self.q, self._out)
         self.initialised = True
 
     @property
@@ -111,83 +241,35 @@ class Ekf:
         """Take an IMU interval (delta angle, delta velocity, FRD) ending at `time_us`: the
         output predictor integrates it now, the filter when the delayed horizon reaches it."""
         self._time_us = time_us
-        sample = (time_us, tuple(dang), tuple(dvel), dt)
-        self._imu.append(sample)
-        self.q, self.R = self._integrate(self.q, self.v, self.p, sample, None)
-        self._advance()
-
-    def _advance(self) -> None:
-        """Move the delayed horizon up to now - horizon_us, fusing each measurement at its
-        instant; after a correction the output predictor is brought forward again."""
-        target = self._time_us - self.horizon_us
-        imu, corrected = self._imu, False
+        target, obs = time_us - self.horizon_us, self._obs
         while True:
-            if self._obs and self._obs[0][0] <= self._delayed_us:
-                corrected |= self._fuse_due()
-            if not imu or imu[0][0] > target:
+            stop = _propagate(self._out, self._flt, self._bias, self._acc, self._imu, self._ring,
+                              time_us, dang[0], dang[1], dang[2], dvel[0], dvel[1], dvel[2], dt,
+                              target, obs[0][0] if obs else _NEVER_US)
+            if stop != _FULL:
                 break
-            sample = imu.popleft()
-            self._q, self._R = self._integrate(self._q, self._v, self._p, sample, self._dv_ned)
-            self._dt_sum += sample[3]
-            self._delayed_us = sample[0]
-        if corrected:
-            q, v, p = self._q, list(self._v), list(self._p)
-            R = self._R
-            for sample in imu:
-                q, R = self._integrate(q, v, p, sample, None)
-            self.q, self.R = q, R
-            self.v[:], self.p[:] = v, p           # in place: callers may hold these lists
+            self._imu = np.concatenate((self._imu, np.zeros_like(self._imu)))
+        if stop == _DUE:
+            self._advance(target)
+        self._publish_output()
 
-    def _integrate(self, q, v, p, sample, dv) -> tuple:
-        """One IMU interval of strapdown integration of (q, v, p); v and p change in place,
-        the new (q, R) is returned; `dv` accumulates the NED delta velocity if given."""
-        _, dang, dvel, dt = sample
-        bg, ba = self.bg, self.ba
-        # body-frame delta rotation, second order in the delta angle (|dtheta| << 1 rad)
-        hx, hy, hz = ((dang[0] - bg[0] * dt) * 0.5, (dang[1] - bg[1] * dt) * 0.5,
-                      (dang[2] - bg[2] * dt) * 0.5)
-        hw = 1.0 - 0.5 * (hx * hx + hy * hy + hz * hz)
-        w, x, y, z = q
-        w, x, y, z = (w * hw - x * hx - y * hy - z * hz, w * hx + x * hw + y * hz - z * hy,
-                      w * hy - x * hz + y * hw + z * hx, w * hz + x * hy - y * hx + z * hw)
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        q = (w * n, x * n, y * n, z * n)
-        R = quat_to_dcm(q)
-        fx, fy, fz = dvel[0] - ba[0] * dt, dvel[1] - ba[1] * dt, dvel[2] - ba[2] * dt
-        # NED delta velocity of the specific force, and its mean acceleration
-        a0 = (R[0][0] * fx + R[0][1] * fy + R[0][2] * fz)
-        a1 = (R[1][0] * fx + R[1][1] * fy + R[1][2] * fz)
-        a2 = (R[2][0] * fx + R[2][1] * fy + R[2][2] * fz)
-        if dv is not None:
-            dv[0] += a0
-            dv[1] += a1
-            dv[2] += a2
-        a0, a1, a2 = a0 / dt, a1 / dt, a2 / dt
-        g2 = a2 + G_M_S2
-        p[0] += (v[0] + 0.5 * a0 * dt) * dt
-        p[1] += (v[1] + 0.5 * a1 * dt) * dt
-        p[2] += (v[2] + 0.5 * g2 * dt) * dt
-        v[0] += a0 * dt
-        v[1] += a1 * dt
-        v[2] += g2 * dt
-        return q, R
+    def _advance(self, target: int) -> bool:
+        """Move the delayed horizon up to `target`, fusing each measurement at its instant;
+        after a correction the output predictor is brought forward again (returns whether)."""
+        obs, corrected = self._obs, False
+        while _advance_horizon(self._flt, self._bias, self._acc, self._imu, self._ring, target,
+                               obs[0][0] if obs else _NEVER_US) == _DUE:
+            corrected |= self._fuse_due()
+        if corrected:
+            _repredict(self._out, self._flt, self._bias, self._acc, self._imu, self._ring)
+        return corrected
 
     def predict_covariance(self) -> None:
         """Propagate P over the IMU samples the filter integrated since the last call."""
-        T = self._dt_sum
+        T = _transition(self._F, self._flt, self._acc)
         if T <= 0.0:
             return
-        F = self._F
-        mR = -np.array(self._R) * T
-        F[0:3, 9:12] = mR
-        F[3:6, 12:15] = mR
-        f = self._dv_ned
-        F[3:6, 0:3] = ((0.0, f[2], -f[1]), (-f[2], 0.0, f[0]), (f[1], -f[0], 0.0))
-        F[6, 3] = F[7, 4] = F[8, 5] = T
-        Q = self._process_noise(T)
-        _, self.P = kf_predict(self._x0, self.P, F, Q)
-        self._dv_ned = [0.0, 0.0, 0.0]
-        self._dt_sum = 0.0
+        _, self.P = kf_predict(self._x0, self.P, self._F, self._process_noise(T))
 
     def _process_noise(self, T: float) -> np.ndarray:
         """Q for a prediction over T seconds, built once per T and EKF2 noise figures."""
@@ -225,7 +307,8 @@ class Ekf:
                 while k and obs[k - 1][0] > t:     # keep the queue in time order
                     k -= 1
                 obs.insert(k, (t, kind, data))
-        self._advance()
+        if self._advance(now - self.horizon_us):
+            self._publish_output()
 
     def _fuse_due(self) -> bool:
         """Fuse the queued measurements whose instant the horizon has reached, in one stacked
@@ -241,31 +324,31 @@ class Ekf:
         gps, baro, mag = due.get("gps"), due.get("baro"), due.get("mag")
         pr = self.params
         rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
-        reset = False
-        if gps is not None:
-            usable, reset = self._gps_usable(gps)
-            if usable:
-                pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
-                                         gps.alt_m)
-                r_h = max(pr["EKF2_GPS_P_NOISE"], gps.eph_m) ** 2
-                r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], gps.epv_m) ** 2
-                r_vel = max(pr["EKF2_GPS_V_NOISE"], gps.sacc_m_s) ** 2
-                for i in range(3):
-                    rows.append((pos[i] - self._p[i], 6 + i, 1.0, r_v if i == 2 else r_h,
-                                 "gps_p" if i < 2 else "gps_h"))
-                for i in range(3):
-                    rows.append((gps.vel_ned_m_s[i] - self._v[i], 3 + i, 1.0, r_vel, "gps_v"))
+        # the GPS checks may reset the state to the fix: read it after them
+        usable, reset = self._gps_usable(gps) if gps is not None else (False, False)
+        v, p = self._fv.tolist(), self._fp.tolist()
+        if usable:
+            pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
+                                     gps.alt_m)
+            r_h = max(pr["EKF2_GPS_P_NOISE"], gps.eph_m) ** 2
+            r_v = max(1.5 * pr["EKF2_GPS_P_NOISE"], gps.epv_m) ** 2
+            r_vel = max(pr["EKF2_GPS_V_NOISE"], gps.sacc_m_s) ** 2
+            for i in range(3):
+                rows.append((pos[i] - p[i], 6 + i, 1.0, r_v if i == 2 else r_h,
+                             "gps_p" if i < 2 else "gps_h"))
+            for i in range(3):
+                rows.append((gps.vel_ned_m_s[i] - v[i], 3 + i, 1.0, r_vel, "gps_v"))
         if baro is not None:
             if self._baro_ref is None:
-                self._baro_ref = baro.altitude_m + self._p[2]
+                self._baro_ref = baro.altitude_m + p[2]
             h = baro.altitude_m - self._baro_ref
-            rows.append((h + self._p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
+            rows.append((h + p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
         if mag is not None:
-            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self._q)[2])
+            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self._fq.tolist())[2])
             rows.append((innov, 2, 1.0, pr["EKF2_HEAD_NOISE"] ** 2, "mag"))
         if self.origin is None and (baro is not None or mag is not None):
-            rows.append((-self._p[0], 6, 1.0, 0.5 ** 2, "fake"))
-            rows.append((-self._p[1], 7, 1.0, 0.5 ** 2, "fake"))
+            rows.append((-p[0], 6, 1.0, 0.5 ** 2, "fake"))
+            rows.append((-p[1], 7, 1.0, 0.5 ** 2, "fake"))
         if rows:
             self.predict_covariance()              # P up to this instant first
             self._fuse_rows(rows)
@@ -333,8 +416,8 @@ class Ekf:
         self.declination_lookup = declination_rad(fix.lat_deg, fix.lon_deg)
         change = self.declination - before
         if change and (first or abs(change) > math.radians(1.0)):
-            self._q = quat_normalize(quat_mul(quat_from_rotvec(0.0, 0.0, change), self._q))
-            self._R = quat_to_dcm(self._q)
+            q = quat_normalize(quat_mul(quat_from_rotvec(0.0, 0.0, change), self._fq.tolist()))
+            self._set_attitude(q, self._flt)
         if first and int(self.params["EKF2_DECL_TYPE"]) & 3 == 3:   # bit 1: keep for next boot
             self.params.set("EKF2_MAG_DECL", round(math.degrees(self.declination_lookup), 1),
                             "EKF2 declination lookup")
@@ -362,11 +445,11 @@ class Ekf:
             return True, False
         if self.origin is None:
             # start aiding: the EKF origin is this fix, the current height estimate is kept
-            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._p[2])
+            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._fp[2].item())
         # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
         pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
-        self._p[0], self._p[1] = pos[0], pos[1]
-        self._v[:] = list(fix.vel_ned_m_s)
+        self._fp[0], self._fp[1] = pos[0], pos[1]
+        self._fv[:] = fix.vel_ned_m_s
         for i, var in ((6, fix.eph_m ** 2), (7, fix.eph_m ** 2), (3, fix.sacc_m_s ** 2),
                        (4, fix.sacc_m_s ** 2), (5, fix.sacc_m_s ** 2)):
             self.P[i, :] = 0.0
@@ -377,17 +460,16 @@ class Ekf:
 
     def _inject(self, dx: np.ndarray) -> None:
         """Move the nominal state by the estimated error; the error state returns to zero."""
-        dx = dx.tolist()                     # plain floats keep the per-sample loop fast
-        self._q = quat_normalize(quat_mul(quat_from_rotvec(dx[0], dx[1], dx[2]), self._q))
-        self._R = quat_to_dcm(self._q)
-        for i in range(3):
-            self._v[i] += dx[3 + i]
-            self._p[i] += dx[6 + i]
-            self.bg[i] += dx[9 + i]
-            self.ba[i] += dx[12 + i]
+        r = dx.tolist()
+        self._set_attitude(quat_normalize(quat_mul(quat_from_rotvec(r[0], r[1], r[2]),
+                                                   self._fq.tolist())), self._flt)
+        self._flt[4:10] += dx[3:9]
+        self._bias += dx[9:15]
+        b = self._bias.tolist()
+        self.bg[:], self.ba[:] = b[0:3], b[3:6]   # in place: callers may hold these lists
 
     def _mag_heading(self, mag) -> float:
-        roll, pitch, _ = euler_from_quat(self._q)
+        roll, pitch, _ = euler_from_quat(self._fq.tolist())
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         mx = mag[0] * cp + mag[1] * sr * sp + mag[2] * cr * sp
         my = mag[1] * cr - mag[2] * sr
@@ -407,6 +489,12 @@ class Ekf:
         st.vel_std_m_s = math.sqrt(P[3, 3] + P[4, 4] + P[5, 5])
         st.converged = (st.attitude_ok and st.gps_fusing and st.pos_horiz_std_m < 1.0
                         and st.vel_std_m_s < 1.0)
+
+    def _publish_output(self) -> None:
+        s = self._out.tolist()
+        self.q = (s[0], s[1], s[2], s[3])
+        self.v[:] = s[4:7]
+        self.p[:] = s[7:10]
 
     @property
     def euler(self) -> tuple[float, float, float]:
