@@ -197,7 +197,10 @@ class Ekf:
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
         self._x0 = np.zeros(15)
         self._F = np.eye(15)
-        self._Q: dict[tuple, np.ndarray] = {}      # process noise by (T, EKF2 noise figures)
+        self._Q: dict[float, np.ndarray] = {}      # process noise by prediction interval T
+        self._params_version = -1                  # params.version the next two were read at
+        self._horizon_us = 0
+        self._noise = (0.0, 0.0, 0.0, 0.0)         # EKF2 gyro, accel, gyro bias, accel bias
         self._acc = np.zeros(4)                    # NED delta velocity, dt since the last predict
         self.origin: GeoOrigin | None = None
         self.status = EstimatorStatus()
@@ -234,8 +237,22 @@ class Ekf:
     def horizon_us(self) -> int:
         """How far the filter runs behind now: the longest sensor delay (EKF2 sizes its
         buffers the same way)."""
+        if self.params.version != self._params_version:
+            self._parameter_update()
+        return self._horizon_us
+
+    def _parameter_update(self) -> None:
+        """Re-read the parameters the per-sample path uses after any parameter write (PX4's
+        parameter_update)."""
         pr = self.params
-        return round(1000 * max(pr["EKF2_GPS_DELAY"], pr["EKF2_BARO_DELAY"], pr["EKF2_MAG_DELAY"]))
+        self._params_version = pr.version
+        self._horizon_us = round(1000 * max(pr["EKF2_GPS_DELAY"], pr["EKF2_BARO_DELAY"],
+                                            pr["EKF2_MAG_DELAY"]))
+        noise = (pr["EKF2_GYR_NOISE"], pr["EKF2_ACC_NOISE"], pr["EKF2_GYR_B_NOISE"],
+                 pr["EKF2_ACC_B_NOISE"])
+        if noise != self._noise:
+            self._noise = noise
+            self._Q.clear()
 
     def propagate(self, dang, dvel, dt: float, time_us: int) -> None:
         """Take an IMU interval (delta angle, delta velocity, FRD) ending at `time_us`: the
@@ -273,16 +290,16 @@ class Ekf:
 
     def _process_noise(self, T: float) -> np.ndarray:
         """Q for a prediction over T seconds, built once per T and EKF2 noise figures."""
-        pr = self.params
-        key = (T, pr["EKF2_GYR_NOISE"], pr["EKF2_ACC_NOISE"], pr["EKF2_GYR_B_NOISE"],
-               pr["EKF2_ACC_B_NOISE"])
-        Q = self._Q.get(key)
+        if self.params.version != self._params_version:
+            self._parameter_update()
+        Q = self._Q.get(T)
         if Q is None:
             if len(self._Q) > 16:            # T is a float sum: a handful of values recur
                 self._Q.clear()
             k = T * _PX4_PREDICT_S
-            Q = self._Q[key] = np.diag([key[1] ** 2 * k] * 3 + [key[2] ** 2 * k] * 3 + [1e-9] * 3
-                                       + [key[3] ** 2 * k] * 3 + [key[4] ** 2 * k] * 3)
+            gyr, acc, gyr_b, acc_b = self._noise
+            Q = self._Q[T] = np.diag([gyr ** 2 * k] * 3 + [acc ** 2 * k] * 3 + [1e-9] * 3
+                                     + [gyr_b ** 2 * k] * 3 + [acc_b ** 2 * k] * 3)
         return Q
 
     # --- fusion -------------------------------------------------------------------------
