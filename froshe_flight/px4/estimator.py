@@ -379,11 +379,12 @@ class Ekf:
 
     def _fuse_rows(self, rows) -> None:
         P, pr, st = self.P, self.params, self.status
+        variance = P.diagonal().tolist()
         keep = []
         ratios: dict[str, float] = {}              # the largest test ratio of each aid source
         for residual, idx, sign, var, src in rows:
             gate = pr[self._GATES[src]] if src in self._GATES else 5.0
-            ratio = residual * residual / (gate * gate * (P[idx, idx] + var))
+            ratio = residual * residual / (gate * gate * (variance[idx] + var))
             ratios[src] = max(ratios.get(src, 0.0), ratio)
         failed = {src for src, ratio in ratios.items() if ratio > 1.0}
         for residual, idx, sign, var, src in rows:
@@ -493,17 +494,17 @@ class Ekf:
         return wrap_pi(math.atan2(-my, mx) + self.declination)
 
     def _update_health(self) -> None:
-        st, P = self.status, self.P
+        st, P = self.status, self.P.diagonal().tolist()   # the variances, as plain floats
         if st.gps_fusing and self._last_gps_us is not None and \
                 self._delayed_us - self._last_gps_us > 1_000_000:
             st.gps_fusing = False          # dead reckoning; aiding resumes on the next good fix
             self._gps_ok_since_us = None
             st.gps_checks_ok = False
-        tilt_var = P[0, 0] + P[1, 1]
+        tilt_var = P[0] + P[1]
         st.attitude_ok = self.initialised and tilt_var < math.radians(3.0) ** 2
-        st.pos_horiz_std_m = math.sqrt(P[6, 6] + P[7, 7])
-        st.pos_vert_std_m = math.sqrt(P[8, 8])
-        st.vel_std_m_s = math.sqrt(P[3, 3] + P[4, 4] + P[5, 5])
+        st.pos_horiz_std_m = math.sqrt(P[6] + P[7])
+        st.pos_vert_std_m = math.sqrt(P[8])
+        st.vel_std_m_s = math.sqrt(P[3] + P[4] + P[5])
         st.converged = (st.attitude_ok and st.gps_fusing and st.pos_horiz_std_m < 1.0
                         and st.vel_std_m_s < 1.0)
 
