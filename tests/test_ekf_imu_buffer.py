@@ -37,7 +37,7 @@ def _fly(buffer_rows: int | None, gps_delay_ms: float) -> Ekf:
 
 def test_the_estimate_does_not_depend_on_the_imu_buffer_size():
     ref = _fly(None, 300.0)              # the longest EKF2_GPS_DELAY: 38 rows wait
-    assert ref.status.gps_fusing and ref._ring[1] - ref._ring[0] == 300_000 // 8000 + 1
+    assert ref.status.gps_fusing and ref._cursor[1] - ref._cursor[0] == 300_000 // 8000 + 1
     small = _fly(2, 300.0)               # grows 2 -> 64 rows, compacting on the way
     assert small._imu.shape[0] == 64
     assert (ref.q, ref.v, ref.p, ref.bg, ref.ba) == (small.q, small.v, small.p, small.bg, small.ba)

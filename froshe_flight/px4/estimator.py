@@ -44,9 +44,9 @@ _NEVER_US = 1 << 62     # the instant of the next measurement when none is queue
 
 
 @kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], boolean)")
-def _strapdown(nav, bias, row, acc, accumulate):
-    """One IMU interval of strapdown integration of `nav` (bias = gyro, accel bias); with
-    `accumulate`, the NED delta velocity and dt are summed into acc (dv[3], dt_sum)."""
+def _strapdown(nav, bias, row, interval, accumulate):
+    """One IMU interval of strapdown integration of `nav` (bias: gyro, accel); with
+    `accumulate`, its NED delta velocity and dt are summed into interval (dv[3], T)."""
     dt = row[7]
     # body-frame delta rotation, second order in the delta angle (|dtheta| << 1 rad)
     hx = (row[1] - bias[0] * dt) * 0.5
@@ -65,10 +65,10 @@ def _strapdown(nav, bias, row, acc, accumulate):
     a1 = (nav[13] * fx + nav[14] * fy + nav[15] * fz)
     a2 = (nav[16] * fx + nav[17] * fy + nav[18] * fz)
     if accumulate:
-        acc[0] += a0
-        acc[1] += a1
-        acc[2] += a2
-        acc[3] += dt
+        interval[0] += a0
+        interval[1] += a1
+        interval[2] += a2
+        interval[3] += dt
     a0, a1, a2 = a0 / dt, a1 / dt, a2 / dt
     g2 = a2 + G_M_S2
     nav[7] += (nav[4] + 0.5 * a0 * dt) * dt
@@ -81,70 +81,70 @@ def _strapdown(nav, bias, row, acc, accumulate):
 
 @kernel("int64(float64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1], int64, "
         "int64)")
-def _advance_horizon(flt, bias, acc, imu, ring, target_us, due_us):
-    """Integrate the filter state `flt` over the buffered IMU rows ring[0]:ring[1] up to
-    target_us, stopping when the delayed time ring[2] reaches due_us (a measurement's
+def _advance_horizon(flt, bias, interval, imu, cursor, target_us, due_us):
+    """Integrate the filter state `flt` over the buffered IMU rows cursor[0]:cursor[1] up to
+    target_us, stopping when the delayed time cursor[2] reaches due_us (a measurement's
     instant). Returns _REACHED or _DUE."""
     while True:
-        if due_us <= ring[2]:
+        if due_us <= cursor[2]:
             return _DUE
-        i = ring[0]
-        if i == ring[1] or imu[i, 0] > target_us:
+        i = cursor[0]
+        if i == cursor[1] or imu[i, 0] > target_us:
             return _REACHED
-        _strapdown(flt, bias, imu[i], acc, True)
-        ring[2] = int(imu[i, 0])
-        ring[0] = i + 1
+        _strapdown(flt, bias, imu[i], interval, True)
+        cursor[2] = int(imu[i, 0])
+        cursor[0] = i + 1
 
 
 @kernel("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], "
         "int64[::1], int64, float64, float64, float64, float64, float64, float64, float64, int64, "
         "int64)")
-def _propagate(out, flt, bias, acc, imu, ring, time_us, da0, da1, da2, dv0, dv1, dv2, dt,
-               target_us, due_us):
+def _propagate(out, flt, bias, interval, imu, cursor, time_us, da0, da1, da2, dv0, dv1, dv2,
+               dt, target_us, due_us):
     """Buffer an IMU interval, integrate the output state `out` over it, and advance the
     filter's horizon (_advance_horizon). _FULL, with nothing done, if the buffer is full."""
-    head, tail = ring[0], ring[1]
+    head, tail = cursor[0], cursor[1]
     if tail == imu.shape[0]:
         if head == 0:
             return _FULL
         for i in range(head, tail):          # move the waiting rows to the front
             imu[i - head, :] = imu[i, :]
         tail -= head
-        ring[0], ring[1] = 0, tail
+        cursor[0], cursor[1] = 0, tail
     row = imu[tail]
     row[0], row[1], row[2], row[3] = time_us, da0, da1, da2
     row[4], row[5], row[6], row[7] = dv0, dv1, dv2, dt
-    ring[1] = tail + 1
-    _strapdown(out, bias, row, acc, False)
-    return _advance_horizon(flt, bias, acc, imu, ring, target_us, due_us)
+    cursor[1] = tail + 1
+    _strapdown(out, bias, row, interval, False)
+    return _advance_horizon(flt, bias, interval, imu, cursor, target_us, due_us)
 
 
 @kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], "
         "int64[::1])")
-def _repredict(out, flt, bias, acc, imu, ring):
+def _repredict(out, flt, bias, interval, imu, cursor):
     """The output state brought to now again: the filter state integrated over the rows
     still waiting in the buffer."""
     out[:] = flt
-    for i in range(ring[0], ring[1]):
-        _strapdown(out, bias, imu[i], acc, False)
+    for i in range(cursor[0], cursor[1]):
+        _strapdown(out, bias, imu[i], interval, False)
 
 
 @kernel("float64(float64[:, ::1], float64[::1], float64[::1])")
-def _transition(F, flt, acc):
+def _transition(F, flt, interval):
     """Fill the error-state transition F for the interval the filter integrated since the
-    last prediction (acc: its NED delta velocity and length T) and restart acc; returns T."""
-    T = acc[3]
+    last prediction (its NED delta velocity and length T) and restart the interval; returns T."""
+    T = interval[3]
     if T <= 0.0:
         return T
     for i in range(3):
         for j in range(3):
             F[i, 9 + j] = F[3 + i, 12 + j] = -flt[10 + 3 * i + j] * T
-    f0, f1, f2 = acc[0], acc[1], acc[2]
+    f0, f1, f2 = interval[0], interval[1], interval[2]
     F[3, 0], F[3, 1], F[3, 2] = 0.0, f2, -f1
     F[4, 0], F[4, 1], F[4, 2] = -f2, 0.0, f0
     F[5, 0], F[5, 1], F[5, 2] = f1, -f0, 0.0
     F[6, 3] = F[7, 4] = F[8, 5] = T
-    acc[:] = 0.0
+    interval[:] = 0.0
     return T
 
 
@@ -189,9 +189,10 @@ class Ekf:
         self.ba = [0.0, 0.0, 0.0]
         self._set_attitude(self.q, self._out)
         self._set_attitude(self.q, self._flt)
-        # IMU samples waiting for the horizon: rows ring[0]:ring[1]; ring[2] the delayed time
+        # IMU samples waiting for the horizon: rows cursor[0]:cursor[1] of a buffer that the
+        # kernel compacts and propagate grows; cursor[2] is the delayed time
         self._imu = np.zeros((64, _ROW))
-        self._ring = np.zeros(3, dtype=np.int64)
+        self._cursor = np.zeros(3, dtype=np.int64)
         self._obs: deque[tuple[int, str, object]] = deque()          # (sample time, kind, data)
         self.P = np.diag([0.1 ** 2] * 3 + [0.5 ** 2] * 3 + [0.5 ** 2] * 3
                          + [0.01 ** 2] * 3 + [0.2 ** 2] * 3)
@@ -201,7 +202,7 @@ class Ekf:
         self._params_version = -1                  # params.version the next two were read at
         self._horizon_us = 0
         self._noise = (0.0, 0.0, 0.0, 0.0)         # EKF2 gyro, accel, gyro bias, accel bias
-        self._acc = np.zeros(4)                    # NED delta velocity, dt since the last predict
+        self._interval = np.zeros(4)       # the filter's NED dv and T since the last prediction
         self.origin: GeoOrigin | None = None
         self.status = EstimatorStatus()
         self._baro_ref: float | None = None
@@ -212,13 +213,14 @@ class Ekf:
 
     @staticmethod
     def _set_attitude(q, nav: np.ndarray) -> None:
+        """Set a strapdown state's quaternion and its rotation matrix."""
         nav[0:4] = q
         quat_to_dcm_into(nav[0:4], nav[10:19])
 
     @property
     def _delayed_us(self) -> int:
         """The instant the filter state describes."""
-        return int(self._ring[2])
+        return int(self._cursor[2])
 
     # --- initialisation and prediction ---------------------------------------------------
     def initialise(self, accel, mag) -> None:
@@ -260,9 +262,9 @@ class Ekf:
         self._time_us = time_us
         target, obs = time_us - self.horizon_us, self._obs
         while True:
-            stop = _propagate(self._out, self._flt, self._bias, self._acc, self._imu, self._ring,
-                              time_us, dang[0], dang[1], dang[2], dvel[0], dvel[1], dvel[2], dt,
-                              target, obs[0][0] if obs else _NEVER_US)
+            stop = _propagate(self._out, self._flt, self._bias, self._interval, self._imu,
+                              self._cursor, time_us, dang[0], dang[1], dang[2], dvel[0], dvel[1],
+                              dvel[2], dt, target, obs[0][0] if obs else _NEVER_US)
             if stop != _FULL:
                 break
             self._imu = np.concatenate((self._imu, np.zeros_like(self._imu)))
@@ -274,16 +276,16 @@ class Ekf:
         """Move the delayed horizon up to `target`, fusing each measurement at its instant;
         after a correction the output predictor is brought forward again (returns whether)."""
         obs, corrected = self._obs, False
-        while _advance_horizon(self._flt, self._bias, self._acc, self._imu, self._ring, target,
-                               obs[0][0] if obs else _NEVER_US) == _DUE:
+        while _advance_horizon(self._flt, self._bias, self._interval, self._imu, self._cursor,
+                               target, obs[0][0] if obs else _NEVER_US) == _DUE:
             corrected |= self._fuse_due()
         if corrected:
-            _repredict(self._out, self._flt, self._bias, self._acc, self._imu, self._ring)
+            _repredict(self._out, self._flt, self._bias, self._interval, self._imu, self._cursor)
         return corrected
 
     def predict_covariance(self) -> None:
         """Propagate P over the IMU samples the filter integrated since the last call."""
-        T = _transition(self._F, self._flt, self._acc)
+        T = _transition(self._F, self._flt, self._interval)
         if T <= 0.0:
             return
         _, self.P = kf_predict(self._x0, self.P, self._F, self._process_noise(T))
