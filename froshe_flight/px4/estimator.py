@@ -180,10 +180,7 @@ class Ekf:
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.v = [0.0, 0.0, 0.0]
         self.p = [0.0, 0.0, 0.0]
-        self.R = self._out[10:19].reshape(3, 3)     # a view: always the current output
-        # the filter's state on the delayed horizon (views into one strapdown array)
-        self._flt = np.zeros(_NAV)
-        self._fq, self._fv, self._fp = self._flt[0:4], self._flt[4:7], self._flt[7:10]
+        self._flt = np.zeros(_NAV)                  # the filter's state on the delayed horizon
         self._bias = np.zeros(6)                    # gyro bias, accel bias (FRD)
         self.bg = [0.0, 0.0, 0.0]
         self.ba = [0.0, 0.0, 0.0]
@@ -216,6 +213,11 @@ class Ekf:
         """Set a strapdown state's quaternion and its rotation matrix."""
         nav[0:4] = q
         quat_to_dcm_into(nav[0:4], nav[10:19])
+
+    @property
+    def R(self) -> np.ndarray:
+        """The output attitude's rotation matrix body->NED (3x3)."""
+        return self._out[10:19].reshape(3, 3)
 
     @property
     def _delayed_us(self) -> int:
@@ -345,7 +347,7 @@ class Ekf:
         rows: list[tuple[float, int, float, float, str]] = []   # residual, state, sign, var, src
         # the GPS checks may reset the state to the fix: read it after them
         usable, reset = self._gps_usable(gps) if gps is not None else (False, False)
-        v, p = self._fv.tolist(), self._fp.tolist()
+        v, p = self._flt[4:7].tolist(), self._flt[7:10].tolist()
         if usable:
             pos = self.origin.to_ned(math.radians(gps.lat_deg), math.radians(gps.lon_deg),
                                      gps.alt_m)
@@ -363,7 +365,7 @@ class Ekf:
             h = baro.altitude_m - self._baro_ref
             rows.append((h + p[2], 8, -1.0, pr["EKF2_BARO_NOISE"] ** 2, "baro"))
         if mag is not None:
-            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self._fq.tolist())[2])
+            innov = wrap_pi(self._mag_heading(mag) - euler_from_quat(self._flt[0:4].tolist())[2])
             rows.append((innov, 2, 1.0, pr["EKF2_HEAD_NOISE"] ** 2, "mag"))
         if self.origin is None and (baro is not None or mag is not None):
             rows.append((-p[0], 6, 1.0, 0.5 ** 2, "fake"))
@@ -436,8 +438,8 @@ class Ekf:
         self.declination_lookup = declination_rad(fix.lat_deg, fix.lon_deg)
         change = self.declination - before
         if change and (first or abs(change) > math.radians(1.0)):
-            q = quat_normalize(quat_mul(quat_from_rotvec(0.0, 0.0, change), self._fq.tolist()))
-            self._set_attitude(q, self._flt)
+            q = quat_mul(quat_from_rotvec(0.0, 0.0, change), self._flt[0:4].tolist())
+            self._set_attitude(quat_normalize(q), self._flt)
         if first and int(self.params["EKF2_DECL_TYPE"]) & 3 == 3:   # bit 1: keep for next boot
             self.params.set("EKF2_MAG_DECL", round(math.degrees(self.declination_lookup), 1),
                             "EKF2 declination lookup")
@@ -465,11 +467,11 @@ class Ekf:
             return True, False
         if self.origin is None:
             # start aiding: the EKF origin is this fix, the current height estimate is kept
-            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._fp[2].item())
+            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.alt_m + self._flt[9].item())
         # (re)start aiding: reset horizontal position and velocity to the fix, as EKF2 does
         pos = self.origin.to_ned(math.radians(fix.lat_deg), math.radians(fix.lon_deg), fix.alt_m)
-        self._fp[0], self._fp[1] = pos[0], pos[1]
-        self._fv[:] = fix.vel_ned_m_s
+        self._flt[7], self._flt[8] = pos[0], pos[1]
+        self._flt[4:7] = fix.vel_ned_m_s
         for i, var in ((6, fix.eph_m ** 2), (7, fix.eph_m ** 2), (3, fix.sacc_m_s ** 2),
                        (4, fix.sacc_m_s ** 2), (5, fix.sacc_m_s ** 2)):
             self.P[i, :] = 0.0
@@ -482,14 +484,14 @@ class Ekf:
         """Move the nominal state by the estimated error; the error state returns to zero."""
         r = dx.tolist()
         self._set_attitude(quat_normalize(quat_mul(quat_from_rotvec(r[0], r[1], r[2]),
-                                                   self._fq.tolist())), self._flt)
+                                                   self._flt[0:4].tolist())), self._flt)
         self._flt[4:10] += dx[3:9]
         self._bias += dx[9:15]
         b = self._bias.tolist()
         self.bg[:], self.ba[:] = b[0:3], b[3:6]   # in place: callers may hold these lists
 
     def _mag_heading(self, mag) -> float:
-        roll, pitch, _ = euler_from_quat(self._fq.tolist())
+        roll, pitch, _ = euler_from_quat(self._flt[0:4].tolist())
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         mx = mag[0] * cp + mag[1] * sr * sp + mag[2] * cr * sp
         my = mag[1] * cr - mag[2] * sr
