@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from froshe_flight.jit import kernel
 from froshe_flight.mavlink.obstacle_distance import beam_geometry, ranges_from_messages
 from missions.area import Area, cells_inside, cells_within
 
@@ -162,38 +163,13 @@ class OccupancyGrid(GridGeometry):
         if i0 >= i1 or j0 >= j1:
             return
         self._derived.clear()
-        w, h = i1 - i0, j1 - j0
-        ox, oy = f32(cx - i0), f32(cy - j0)
         a = (yaw + np.asarray(angles_body)).astype(f32)
-        ca, sa = np.cos(a), np.sin(a)
-        hit = np.isfinite(ranges)
+        ranges = np.ascontiguousarray(ranges, dtype=float)
         if free_m is None:
-            free_m = np.where(hit, ranges - 0.5 * res, max_range_m)
-        free_len = (np.asarray(free_m) / res).astype(f32)
-        t = np.arange(0.0, max_range_m / res, 0.7, dtype=f32)
-        # every sample of every beam (t < reach cells), kept where the beam is still free;
-        # a window not cut by the map's edge holds them all, so no bounds test is needed
-        ix = np.floor(ox + ca[:, None] * t).astype(np.intp)
-        iy = np.floor(oy + sa[:, None] * t).astype(np.intp)
-        keep = t <= free_len[:, None]
-        if (w, h) != (2 * reach + 1, 2 * reach + 1):
-            keep &= in_bounds(ix, iy, (w, h))
-        free_idx = (ix * h + iy)[keep]
-        rh = (ranges[hit] / res).astype(f32)
-        occ_idx = self._window_index(ox + ca[hit] * rh, oy + sa[hit] * rh, w, h)
-        inc = np.zeros(w * h, dtype=np.float32)
-        inc[free_idx] = L_FREE                          # once per cell, however many beams
-        inc[occ_idx] = L_OCC                            # a hit overrides the free pass
-        inc = inc.reshape(w, h)
-        window = self.logodds[i0:i1, j0:j1]
-        window += inc
-        np.clip(window, L_MIN, L_MAX, out=window)
-        self._dirty[i0:i1, j0:j1] |= inc != 0
-
-    @staticmethod
-    def _window_index(fx, fy, w: int, h: int) -> np.ndarray:
-        ix, iy = np.floor(fx).astype(np.intp), np.floor(fy).astype(np.intp)
-        return (ix * h + iy)[in_bounds(ix, iy, (w, h))]
+            free_m = np.where(np.isfinite(ranges), ranges - 0.5 * res, max_range_m)
+        _carve_scan(self.logodds, self._dirty, i0, j0, i1 - i0, j1 - j0, f32(cx - i0), f32(cy - j0),
+                    np.cos(a), np.sin(a), ranges, np.ascontiguousarray(free_m, dtype=float),
+                    np.arange(0.0, max_range_m / res, 0.7, dtype=f32), res)
 
     # --- exchange -----------------------------------------------------------------------
     def take_delta(self) -> MapDelta:
@@ -205,6 +181,44 @@ class OccupancyGrid(GridGeometry):
     def apply_delta(self, delta: MapDelta) -> None:
         self._derived.clear()
         self.logodds.reshape(-1)[delta.indices] = delta.values.astype(np.float32) / QUANT
+
+
+@kernel("void(float32[:, ::1], boolean[:, ::1], int64, int64, int64, int64, float32, float32, "
+        "float32[::1], float32[::1], float64[::1], float64[::1], float32[::1], float64)")
+def _carve_scan(logodds, dirty, i0, j0, w, h, ox, oy, ca, sa, ranges, free_m, t, res):
+    """One scan into the window [i0, i0 + w) x [j0, j0 + h) of the map, in cell units and
+    float32 (the beam's samples at `t` cells from the sensor at (ox, oy) in the window):
+    every cell a beam sample crosses while the beam is still free (t <= free_m / res) gets
+    L_FREE once however many beams cross it, the end cell of each hit L_OCC instead; then
+    the window is incremented, clipped to [L_MIN, L_MAX] and its changed cells marked dirty."""
+    inc = np.zeros((w, h), dtype=np.float32)
+    l_free, l_occ = np.float32(L_FREE), np.float32(L_OCC)
+    lo, hi = np.float32(L_MIN), np.float32(L_MAX)
+    for b in range(len(ca)):
+        free_len = np.float32(free_m[b] / res)
+        for k in range(len(t)):
+            if not t[k] <= free_len:
+                continue
+            fx, fy = ox + ca[b] * t[k], oy + sa[b] * t[k]
+            if 0 <= fx < w and 0 <= fy < h:                # floor(f) in [0, n) <=> 0 <= f < n
+                inc[int(fx), int(fy)] = l_free
+    for b in range(len(ca)):
+        if not math.isfinite(ranges[b]):
+            continue
+        rh = np.float32(ranges[b] / res)
+        fx, fy = ox + ca[b] * rh, oy + sa[b] * rh
+        if 0 <= fx < w and 0 <= fy < h:
+            inc[int(fx), int(fy)] = l_occ
+    for i in range(w):
+        for j in range(h):
+            v = logodds[i0 + i, j0 + j] + inc[i, j]
+            if v < lo:
+                v = lo
+            elif v > hi:
+                v = hi
+            logodds[i0 + i, j0 + j] = v
+            if inc[i, j] != 0:
+                dirty[i0 + i, j0 + j] = True
 
 
 def merge(*grids: OccupancyGrid) -> OccupancyGrid:
