@@ -76,14 +76,16 @@ class MavlinkLink:
         for data in self.transport.receive():
             if self._tlog is not None:
                 self._record(data)
-            try:
-                decoded = self.mav.parse_buffer(data) or []
-            except Exception:                          # pymavlink raises on some garbage
-                decoded = []
-                self.rx_bad += 1
-            if len(self.mav.buf) > self.mav.buf_index:
-                self.rx_bad += 1                       # a datagram ends inside a message
-            self._reset_parser()
+            decoded = self._decode_one(data)
+            if decoded is None:                        # not one whole MAVLink 2 frame
+                try:
+                    decoded = self.mav.parse_buffer(data) or []
+                except Exception:                      # pymavlink raises on some garbage
+                    decoded = []
+                    self.rx_bad += 1
+                if len(self.mav.buf) > self.mav.buf_index:
+                    self.rx_bad += 1                   # a datagram ends inside a message
+                self._reset_parser()
             for m in decoded:
                 if m.get_type() == "BAD_DATA":
                     self.rx_bad += 1
@@ -91,6 +93,32 @@ class MavlinkLink:
                     self.rx_packets += 1
                     msgs.append(m)
         return msgs
+
+    def _decode_one(self, data: bytes) -> list | None:
+        """A datagram holding exactly one MAVLink 2 frame (what PX4 and every link here send
+        per datagram) goes straight to pymavlink's `decode`, as its robust parser would pass
+        it, without the parser's byte-wise framing; None for anything else (the parser's)."""
+        n = len(data)
+        if n < mavlink.HEADER_LEN_V2 + 2 or data[0] != mavlink.PROTOCOL_MARKER_V2 or \
+                n != data[1] + mavlink.HEADER_LEN_V2 + 2 + \
+                (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[2] & mavlink.MAVLINK_IFLAG_SIGNED else 0):
+            return None
+        mav = self.mav
+        mav.total_bytes_received += n
+        try:
+            if data[2] & ~mavlink.MAVLINK_IFLAG_SIGNED:
+                raise mavlink.MAVError(f"invalid incompat_flags 0x{data[2]:x} 0x{data[0]:x} {n}")
+            m = mav.decode(bytearray(data))
+        except mavlink.MAVError as reason:
+            mav.total_receive_errors += 1
+            m = mavlink.MAVLink_bad_data(bytearray(data), reason.message)
+        except Exception:                              # as parse_buffer would raise it
+            self.rx_bad += 1
+            return []
+        mav.total_packets_received += 1                # (BAD_DATA too, as parse_char counts)
+        if mav.callback is not None:
+            mav.callback(m, *mav.callback_args, **mav.callback_kwargs)
+        return [m]
 
     def _reset_parser(self) -> None:
         """Datagram transports carry whole messages: never let garbage span datagrams."""
