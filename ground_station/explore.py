@@ -20,7 +20,7 @@ from froshe_flight.frames import GeoOrigin
 from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import MemoryTransport
 from froshe_flight.sitl import build_world_fleet
-from froshe_flight.sim.world import check_spawns, collisions, resolve
+from froshe_flight.sim.world import check_spawns, clearances, resolve
 from ground_station.coordinator import Coordinator
 from ground_station.interrupt import StopRequest
 from ground_station.operator import LivePage, OperatorConsole, WebOptions
@@ -202,7 +202,8 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
                 aborted = True
         if clock.tick % truth_div == 0:
             _sample_truth(fleet, missions, world, fence, truth, tracks, cfg)
-        if gs.finished(aborted) or interrupt.now:
+        # mission states change only at the mission rate (and an abort can come at any tick)
+        if (aborted or clock.tick % mission_div == 0) and gs.finished(aborted) or interrupt.now:
             break
         if t >= opt.time_cap_s and not aborted:
             log(f"[gs] {t:8.2f} s  time cap reached")
@@ -265,16 +266,20 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
 
 
 def _sample_truth(fleet, missions, world, fence, truth, tracks, cfg) -> None:
+    airborne = []
     for i, unit in enumerate(fleet.units):
         n, e, d = unit.truth_position_world()
-        h = -d
-        if h < 0.3:
-            continue                                    # on the ground
+        if not -d < 0.3:                                # else on the ground
+            airborne.append((i, unit, n, e, -d))
+    if not airborne:
+        return
+    # every airborne vehicle's clearance in one query (each sample's clearance is its own)
+    clearance = clearances(np.array([[n, e] for _, _, n, e, _ in airborne]), world)
+    for (i, unit, n, e, h), c in zip(airborne, clearance.tolist()):
         tracks[i].append((n, e))
-        hits, clearance = collisions(np.array([[n, e]]), world, unit.vehicle.airframe.tip_radius_m)
-        truth["min_clearance"] = min(truth["min_clearance"], clearance)
-        if h < world.tree_height_m:                     # above the canopy nothing is hit
-            truth["collisions"] += hits
+        truth["min_clearance"] = min(truth["min_clearance"], c)
+        if h < world.tree_height_m and c < unit.vehicle.airframe.tip_radius_m:
+            truth["collisions"] += 1                    # (above the canopy nothing is hit)
         if missions[i].state == State.EXPLORE and not cfg.band_m[0] - 0.05 <= h <= cfg.band_m[1] + 0.05:
             truth["alt_exc"] += 1
         truth["fence_exc"] = max(truth["fence_exc"], distance_outside(fence, n, e))

@@ -337,16 +337,25 @@ def resolve(spec: str, area_m2: float = 1600, seed: int = 0, shape: str = "squar
     return generate(spec, area_m2, seed, shape=shape) if spec in ("grass", "forest") else load_world(Path(spec))
 
 
-def collisions(track_xy: np.ndarray, world: World, radius_m: float) -> tuple[int, float]:
-    """(number of track samples closer than `radius_m` to a trunk or an obstacle polygon,
-    minimum clearance to either)."""
-    if len(track_xy) == 0 or (len(world.trees) == 0 and not world.obstacles):
-        return 0, math.inf
+def clearances(track_xy: np.ndarray, world: World) -> np.ndarray:
+    """Each track sample's clearance to the nearest trunk's surface or obstacle polygon (inf
+    when the world has neither)."""
     clearance = np.full(len(track_xy), math.inf)
+    if len(track_xy) == 0:
+        return clearance
     if len(world.trees):
         dist, idx = world.tree_index().query(track_xy)
         clearance = dist - world.trees[idx, 2]
     if world.obstacles:
         walls = unary_union([Polygon(o) for o in world.obstacles])
         clearance = np.minimum(clearance, shapely.distance(walls, shapely.points(track_xy)))
+    return clearance
+
+
+def collisions(track_xy: np.ndarray, world: World, radius_m: float) -> tuple[int, float]:
+    """(number of track samples closer than `radius_m` to a trunk or an obstacle polygon,
+    minimum clearance to either)."""
+    if len(track_xy) == 0 or (len(world.trees) == 0 and not world.obstacles):
+        return 0, math.inf
+    clearance = clearances(track_xy, world)
     return int(np.sum(clearance < radius_m)), float(clearance.min())
