@@ -16,6 +16,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from froshe_flight.jit import kernel
 from froshe_flight.sim.world import World
 
 from froshe_flight.mavlink.obstacle_distance import OBSTACLE_DISTANCE_BEAMS, Beams, beam_geometry
@@ -67,19 +68,9 @@ class Lidar:
             if near:
                 t = self.world.trees[near]
                 ox, oy = t[:, 0] - x, t[:, 1] - y                      # centre rel. sensor
-                beam, tree = self._tree_beams(ox, oy, t[:, 2], yaw, bm.rel, roll, pitch)
-                b = bm.ux[beam] * ox[tree] + bm.uy[beam] * oy[tree]    # horizontal, along the beam
-                c = (ox * ox + oy * oy - t[:, 2] ** 2)[tree]
-                disc = b * b - c
-                hit = (disc >= 0) & (b > 0)
-                root = np.sqrt(np.where(hit, disc, 0.0))
-                cb = bm.c[beam]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    enter = np.maximum((b - root) / cb, lo[beam])      # slant range in the side and slab
-                    leave = np.minimum((b + root) / cb, hi[beam])
-                d = np.where(hit & (enter <= leave) & (leave >= 0), enter, np.inf)
-                d[d < 0] = 0.0                                          # sensor inside a trunk
-                np.minimum.at(ranges, beam, d)
+                first, count = self._tree_beams(ox, oy, t[:, 2], yaw, bm.rel, roll, pitch)
+                _trunk_hits(ranges, first, count, ox, oy, np.ascontiguousarray(t[:, 2]),
+                            bm.ux, bm.uy, bm.c, lo, hi)
         if len(self._seg_a):
             ranges = np.minimum(ranges, self._prism_ranges(x, y, z_up, bm, lo, hi))
         if noise and cfg.noise_m > 0:
@@ -110,12 +101,12 @@ class Lidar:
         return out
 
     def _tree_beams(self, ox, oy, radius, yaw, rel, roll, pitch):
-        """(beam, tree) index pairs of the beams that can meet each trunk: those whose
-        horizontal bearing lies within the trunk's angular half-width asin(r / d) of its
-        centre, padded by two of the widest beam gaps (the ray test decides). Bearings follow
-        the beam order while |roll| and |pitch| stay below 90 deg (the tilt's 2x2 horizontal
-        part then has positive eigenvalues); past that, or for a trunk nearer than
-        r / sin 58 deg, a trunk gets every beam."""
+        """The beams that can meet each trunk, as (first beam, number of beams) per trunk
+        (beam indices wrap round): those whose horizontal bearing lies within the trunk's
+        angular half-width asin(r / d) of its centre, padded by two of the widest beam gaps
+        (the ray test decides). Bearings follow the beam order while |roll| and |pitch| stay
+        below 90 deg (the tilt's 2x2 horizontal part then has positive eigenvalues); past
+        that, or for a trunk nearer than r / sin 58 deg, a trunk gets every beam."""
         n = self.cfg.beams
         gap = float(np.max(np.diff(rel, append=rel[0] + 2 * math.pi)))
         ratio = radius / np.maximum(np.hypot(ox, oy), 1e-9)
@@ -126,11 +117,46 @@ class Lidar:
         count = np.searchsorted(wrapped, first_angle + 2 * half, side="right") - lo
         every = (ratio > SIN_58) | (math.cos(roll) <= 0.0) | (math.cos(pitch) <= 0.0)
         lo[every], count[every] = 0, n
-        count = np.minimum(count, n)
-        tree = np.repeat(np.arange(len(ox)), count)
-        first = np.repeat(np.cumsum(count) - count, count)
-        beam = (np.repeat(lo, count) + np.arange(len(tree)) - first) % n
-        return beam, tree
+        return lo.astype(np.int64), np.minimum(count, n).astype(np.int64)
+
+
+@kernel("float64(float64, float64)")
+def _over(a, c):
+    """a / c for a beam's horizontal share c >= 0, inf (or NaN) for a vertical beam as numpy
+    divides."""
+    if c != 0.0:
+        return a / c
+    return math.inf if a > 0 else -math.inf if a < 0 else math.nan
+
+
+@kernel("void(float64[::1], int64[::1], int64[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])")
+def _trunk_hits(ranges, first, count, ox, oy, radius, ux, uy, c, lo, hi):
+    """Each trunk's nearest hit on each beam `first[j] + q` (q < count[j], wrapping) that may
+    meet it: the ray's slant range into the vertical cylinder (centre (ox, oy) from the
+    sensor) clipped to the slab [lo, hi] of range inside 0 <= z <= top, 0 for a sensor inside
+    a trunk; `ranges` keeps the least per beam."""
+    n = len(ranges)
+    for j in range(len(first)):
+        cc = ox[j] * ox[j] + oy[j] * oy[j] - radius[j] * radius[j]
+        for q in range(count[j]):
+            k = (first[j] + q) % n
+            b = ux[k] * ox[j] + uy[k] * oy[j]               # horizontal, along the beam
+            disc = b * b - cc
+            if not (disc >= 0 and b > 0):
+                continue
+            root = math.sqrt(disc)
+            enter, leave = _over(b - root, c[k]), _over(b + root, c[k])   # slant range in the side
+            if math.isnan(enter) or math.isnan(lo[k]):
+                continue                                    # (np.maximum's NaN: no hit)
+            enter = max(enter, lo[k])                       # ... and in the slab
+            if math.isnan(leave) or math.isnan(hi[k]):
+                continue
+            leave = min(leave, hi[k])
+            if enter <= leave and leave >= 0:
+                d = 0.0 if enter < 0 else enter             # sensor inside a trunk: 0
+                if d < ranges[k]:
+                    ranges[k] = d
 
 
 TREE_RADIUS_MAX = 1.0    # KD-tree search pad covering any trunk radius
