@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from missions.mapping import OccupancyGrid
+from missions.mapping import OccupancyGrid, dilate
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 MIN_UNKNOWN_M2 = 2.0            # trunks are 0.1-0.4 m in radius: interiors are < 0.5 m^2
@@ -36,7 +36,7 @@ def frontier_mask(grid: OccupancyGrid, min_unknown_m2: float = MIN_UNKNOWN_M2) -
         big = np.bincount(labels.ravel()) * grid.res ** 2 >= min_unknown_m2
         big[0] = False                                       # label 0: known cells
         unknown = big[labels]
-    return grid.free & grid.area_mask & ndimage.binary_dilation(unknown, structure=_EIGHT)
+    return grid.free & grid.area_mask & dilate(unknown, _EIGHT)
 
 
 def extract_frontiers(grid: OccupancyGrid, min_cells: int = 1,

@@ -13,7 +13,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from missions.mapping import OccupancyGrid
+from missions.mapping import OccupancyGrid, dilate
 
 # Search bounds tried in turn (factor x straight line + slack m), then the whole graph: most
 # routes are within 1.3 x the straight line, and the cost of a search grows with its area.
@@ -41,7 +41,7 @@ def _inflate(grid: OccupancyGrid, inflate_m: float) -> np.ndarray:
     r = int(math.floor(inflate_m / grid.res))
     if r > 0 and occ.any():
         yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-        occ = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) * grid.res ** 2 <= inflate_m ** 2 + 1e-9)
+        occ = dilate(occ, (xx ** 2 + yy ** 2) * grid.res ** 2 <= inflate_m ** 2 + 1e-9)
     occ.flags.writeable = False            # shared through the map's cache: nobody edits it
     return occ
 

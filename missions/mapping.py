@@ -50,6 +50,32 @@ def in_bounds(ix, iy, shape):
     return (ix >= 0) & (iy >= 0) & (ix < shape[0]) & (iy < shape[1])
 
 
+def dilate(mask: np.ndarray, structure: np.ndarray) -> np.ndarray:
+    """Binary dilation of a 2-D mask by a symmetric, odd-sized structure (cells beyond the
+    edge count as clear), as scipy.ndimage.binary_dilation gives it: the structure stamped
+    round every set cell, so its cost follows the set cells, not the grid."""
+    out = np.zeros(mask.shape, dtype=bool)
+    _stamp(np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(structure, dtype=bool), out)
+    return out
+
+
+@kernel("void(boolean[:, ::1], boolean[:, ::1], boolean[:, ::1])")
+def _stamp(mask, structure, out):
+    nx, ny = mask.shape
+    rx, ry = structure.shape[0] // 2, structure.shape[1] // 2
+    for i in range(nx):
+        for j in range(ny):
+            if not mask[i, j]:
+                continue
+            for di in range(-rx, rx + 1):
+                ii = i + di
+                if 0 <= ii < nx:
+                    for dj in range(-ry, ry + 1):
+                        jj = j + dj
+                        if 0 <= jj < ny and structure[di + rx, dj + ry]:
+                            out[ii, jj] = True
+
+
 class GridGeometry:
     """Cells of `res` metres from `origin` (x north, y east); shared by map and planner grids."""
     origin: np.ndarray
