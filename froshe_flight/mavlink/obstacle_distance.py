@@ -34,19 +34,18 @@ def obstacle_distance_messages(ranges: np.ndarray, time_usec: int, cfg) -> list:
 
 
 def ranges_from_messages(msgs) -> tuple[np.ndarray, np.ndarray, float]:
-    """(angles_rad body FRD, ranges_m with inf for no return, max_range_m) of one scan."""
-    angles, ranges = [], []
-    max_range = 0.0
-    for m in msgs:
-        inc = m.increment_f if m.increment_f > 0 else float(m.increment)
-        max_range = m.max_distance / 100.0
-        d = np.asarray(m.distances, dtype=float)
-        used = d != UINT16_MAX
-        angles.append(np.radians(m.angle_offset + np.flatnonzero(used) * inc))
-        ranges.append(np.where(d[used] > m.max_distance, np.inf, d[used] / 100.0))
-    if not angles:
-        return np.array([]), np.array([]), max_range
-    return np.concatenate(angles), np.concatenate(ranges), max_range
+    """(angles_rad body FRD, ranges_m with inf for no return, max_range_m) of one scan, its
+    messages taken as rows of one (messages, 72) array."""
+    if not msgs:
+        return np.array([]), np.array([]), 0.0
+    d = np.array([m.distances for m in msgs], dtype=float)
+    inc = np.array([m.increment_f if m.increment_f > 0 else float(m.increment) for m in msgs])
+    offset = np.array([m.angle_offset for m in msgs], dtype=float)
+    max_cm = np.array([m.max_distance for m in msgs], dtype=float)
+    used = d != UINT16_MAX
+    angles = np.radians((offset[:, None] + np.arange(d.shape[1]) * inc[:, None])[used])
+    ranges = np.where(d > max_cm[:, None], np.inf, d / 100.0)[used]
+    return angles, ranges, msgs[-1].max_distance / 100.0
 
 
 @dataclass(frozen=True)
