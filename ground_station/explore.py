@@ -158,9 +158,11 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
     aborted = False
     stop_reason, stopped_at = None, None
     radio = {}                                   # the cut vehicle's transport calls, while cut
+    holding = console.holding()                  # changes only where the console or missions step
     while True:
-        if console.holding() and not interrupt():    # the operator has not pressed Start: time stands
+        if holding and not interrupt():              # the operator has not pressed Start: time stands
             console.step(clock.time_s)
+            holding = console.holding()
             time.sleep(0.05)
             continue
         w0 = time.perf_counter()
@@ -188,6 +190,7 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
             spent["missions"] += w2 - w1
             spent["ground_station"] += time.perf_counter() - w2
             console.step(t)
+            holding = console.holding()
             if console.aborted_all and not aborted:                     # the page's Abort all
                 stop_reason, aborted = f"operator abort at {t:.0f} s", True
             if opt.abort_at_s is not None and t >= opt.abort_at_s and not aborted:
