@@ -9,32 +9,50 @@ import math
 
 import numpy as np
 
+from froshe_flight.jit import kernel
 from missions.frontiers import Frontier
 from missions.mapping import OccupancyGrid
 
 
 def downsample(points: np.ndarray, f_res: float) -> np.ndarray:
     """Greedy Poisson-disc thinning: keep a point only if no kept point is within f_res."""
-    kept: list[tuple[float, float]] = []
-    buckets: dict[tuple[int, int], list[int]] = {}
-    for x, y in points:
-        bx, by = int(math.floor(x / f_res)), int(math.floor(y / f_res))
+    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    return pts[_thin(pts, float(f_res), 2.0)]
+
+
+@kernel("boolean[::1](float64[:, ::1], float64, float64)")
+def _thin(pts, f_res, two):
+    """Which points the greedy thinning keeps, in order: each is checked against the kept
+    points of the 3 x 3 buckets of side f_res round its own (bucket lists linked through
+    `after`). Squares are `** two` with the 2 given at run time, so they are the C pow()
+    numpy's scalars use, not the x * x a literal 2 compiles to (they differ in ~0.1 % of
+    inputs, which decides points lying exactly f_res apart)."""
+    n = pts.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return keep
+    bx, by = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    for i in range(n):
+        bx[i], by[i] = math.floor(pts[i, 0] / f_res), math.floor(pts[i, 1] / f_res)
+    x0, y0 = bx.min() - 1, by.min() - 1
+    ny = by.max() - y0 + 2
+    first = np.full((bx.max() - x0 + 2) * ny, -1, dtype=np.int64)
+    after = np.full(n, -1, dtype=np.int64)
+    limit = f_res * f_res
+    for i in range(n):
+        x, y = pts[i, 0], pts[i, 1]
         close = False
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                for k in buckets.get((bx + dx, by + dy), ()):
-                    kx, ky = kept[k]
-                    if (kx - x) ** 2 + (ky - y) ** 2 < f_res * f_res:
-                        close = True
-                        break
-                if close:
-                    break
-            if close:
-                break
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                k = first[(bx[i] + dx - x0) * ny + by[i] + dy - y0]
+                while k >= 0 and not close:
+                    close = (pts[k, 0] - x) ** two + (pts[k, 1] - y) ** two < limit
+                    k = after[k]
         if not close:
-            buckets.setdefault((bx, by), []).append(len(kept))
-            kept.append((float(x), float(y)))
-    return np.array(kept).reshape(-1, 2)
+            keep[i] = True
+            b = (bx[i] - x0) * ny + by[i] - y0
+            after[i], first[b] = first[b], i
+    return keep
 
 
 def unknown_in_square(grid: OccupancyGrid, centres: np.ndarray, f_res: float) -> np.ndarray:
