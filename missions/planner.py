@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from froshe_flight.jit import kernel
 from missions.area import segments_inside
 from missions.gridgraph import INFLATE_M, GridGraph, inflated_occupancy
 from missions.mapping import GridGeometry, OccupancyGrid
@@ -149,22 +150,36 @@ def stopping_point(xy, v_xy, a_max: float):
 
 def _free_lines(a, ends, mask, cg) -> np.ndarray:
     """For each end point: the straight line from `a` stays on traversable cells, sampled every
-    half cell (the samples np.linspace(a, end, n) would give, all lines in one pass)."""
+    half cell (the samples np.linspace(a, end, n) would give)."""
     ends = np.asarray(ends, dtype=float).reshape(-1, 2)
     dist = np.array([math.dist(a, b) for b in ends])
-    n = np.ceil(dist / (cg.res * 0.5)).astype(int) + 1
-    first = np.cumsum(n) - n
-    line = np.repeat(np.arange(len(n)), n)
-    k = np.arange(n.sum()) - first[line]
-    div = np.maximum(n - 1, 1)
-    step_x, step_y = (ends[:, 0] - a[0]) / div, (ends[:, 1] - a[1]) / div
-    xs, ys = k * step_x[line] + a[0], k * step_y[line] + a[1]
-    last = first + n - 1
-    xs[last], ys[last] = ends[:, 0], ends[:, 1]
-    ix, iy = cg.cell_of(xs, ys)
-    ok = cg.inside(ix, iy)
-    ok[ok] = mask[ix[ok], iy[ok]]
-    return np.logical_and.reduceat(ok, first)
+    n = np.ceil(dist / (cg.res * 0.5)).astype(np.int64) + 1
+    return _lines_clear(float(a[0]), float(a[1]), np.ascontiguousarray(ends), n,
+                        np.ascontiguousarray(mask, dtype=bool), float(cg.origin[0]), float(cg.origin[1]),
+                        float(cg.res))
+
+
+@kernel("boolean[::1](float64, float64, float64[:, ::1], int64[::1], boolean[:, ::1], float64, float64, "
+        "float64)")
+def _lines_clear(ax, ay, ends, n, mask, ox, oy, res):
+    """Line j's samples q = 0 .. n[j] - 1 at a + q (end - a) / (n[j] - 1), the last one the end
+    itself, each in a cell of `mask` (cells of `res` from (ox, oy)) that is set."""
+    nx, ny = mask.shape
+    out = np.ones(len(n), dtype=np.bool_)
+    for j in range(len(n)):
+        div = max(n[j] - 1, 1)
+        step_x, step_y = (ends[j, 0] - ax) / div, (ends[j, 1] - ay) / div
+        for q in range(n[j]):
+            if q == n[j] - 1:
+                x, y = ends[j, 0], ends[j, 1]
+            else:
+                x, y = q * step_x + ax, q * step_y + ay
+            fx, fy = (x - ox) / res, (y - oy) / res
+            # floor(f) in [0, size) <=> 0 <= f < size
+            if not (0 <= fx < nx and 0 <= fy < ny and mask[int(math.floor(fx)), int(math.floor(fy))]):
+                out[j] = False
+                break
+    return out
 
 
 def shortcut(pts, mask, cg, region=None, chunk: int = 16):
