@@ -13,6 +13,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from froshe_flight.jit import kernel
 from missions.mapping import OccupancyGrid, dilate
 
 # Search bounds tried in turn (factor x straight line + slack m), then the whole graph: most
@@ -58,24 +59,12 @@ class GridGraph:
         self.shape = traversable.shape
         self._nearest = None
         n = traversable.size
-        nx, ny = self.shape
         cost = np.where(grid.known, 1.0, unknown_cost)
         # CSR built directly: row = cell, its neighbours in _STEPS order (ascending column),
         # an edge where both ends are traversable, weight = step length x mean cell cost
-        pad_t = np.zeros((nx + 2, ny + 2), bool)
-        pad_t[1:-1, 1:-1] = traversable
-        pad_c = np.ones((nx + 2, ny + 2))
-        pad_c[1:-1, 1:-1] = cost
-        edge = np.empty((8, nx, ny), bool)
-        weight = np.empty((8, nx, ny))
-        for k, (di, dj) in enumerate(_STEPS):
-            edge[k] = traversable & pad_t[1 + di:nx + 1 + di, 1 + dj:ny + 1 + dj]
-            weight[k] = math.hypot(di, dj) * grid.res * 0.5 * (cost + pad_c[1 + di:nx + 1 + di, 1 + dj:ny + 1 + dj])
-        edge, weight = edge.transpose(1, 2, 0), weight.transpose(1, 2, 0)     # (cell, step) order
-        offsets = np.array([di * ny + dj for di, dj in _STEPS])
-        cols = (np.arange(n).reshape(nx, ny, 1) + offsets)[edge]
-        indptr = np.concatenate([[0], np.cumsum(np.count_nonzero(edge, axis=2).ravel())])
-        self.matrix = csr_matrix((weight[edge], cols, indptr), shape=(n, n))
+        step = np.array([math.hypot(di, dj) * grid.res * 0.5 for di, dj in _STEPS])
+        indptr, cols, weight = _grid_edges(np.ascontiguousarray(traversable, dtype=bool), cost, step)
+        self.matrix = csr_matrix((weight, cols, indptr), shape=(n, n))
 
     def flat(self, ix: int, iy: int) -> int:
         return int(ix) * self.shape[1] + int(iy)
@@ -128,3 +117,33 @@ class GridGraph:
             cells.append(divmod(node, self.shape[1]))
             node = pred_row[node]
         return cells[::-1]
+
+
+@kernel("Tuple((int64[::1], int64[::1], float64[::1]))(boolean[:, ::1], float64[:, ::1], float64[::1])")
+def _grid_edges(traversable, cost, step):
+    """CSR arrays (indptr, column, weight) of the 8-connected graph of traversable cells,
+    cells row-major, each row's neighbours in _STEPS order; the edge to neighbour k weighs
+    step[k] (its length x 0.5) x (cost of the cell + cost of the neighbour)."""
+    nx, ny = traversable.shape
+    indptr = np.zeros(nx * ny + 1, dtype=np.int64)
+    for rep in range(2):                  # count the edges, then fill them in
+        cols = np.empty(indptr[-1], dtype=np.int64)
+        weight = np.empty(indptr[-1], dtype=np.float64)
+        e = 0
+        for i in range(nx):
+            for j in range(ny):
+                if traversable[i, j]:
+                    k = 0
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
+                            if di == 0 and dj == 0:
+                                continue
+                            ii, jj = i + di, j + dj
+                            if 0 <= ii < nx and 0 <= jj < ny and traversable[ii, jj]:
+                                if rep == 1:
+                                    cols[e] = ii * ny + jj
+                                    weight[e] = step[k] * (cost[i, j] + cost[ii, jj])
+                                e += 1
+                            k += 1
+                indptr[i * ny + j + 1] = e
+    return indptr, cols, weight
