@@ -64,7 +64,7 @@ def _timed_calls():
     return (("jsbsim", JSBSimDynamics, "step"),
             ("filterpy", estimation, "kf_predict"), ("filterpy", estimation, "kf_update"),
             *(("pymavlink", d.MAVLink, name) for d in (development, common)
-              for name in ("send", "parse_buffer")),
+              for name in ("send", "parse_buffer", "decode")),     # (nested calls count once)
             ("sensors", Imu, "sample"), ("sensors", Gps, "measure"), ("sensors", Gps, "sample"),
             ("sensors", Barometer, "sample"), ("sensors", Magnetometer, "sample"),
             ("pygeomag", WorldMagneticModel, "field_ned_gauss"),
