@@ -15,6 +15,7 @@ from froshe_flight.mavlink.dialect import mavlink as M
 
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin
+from froshe_flight.jit import kernel
 from froshe_flight.px4.autopilot import Autopilot
 from froshe_flight.px4.failure_injector import OFF, OK, STUCK, WRONG
 from froshe_flight.px4.flight_controller import FlightController, Rates
@@ -67,6 +68,19 @@ class _WorldSensors:
         return fix
 
 
+@kernel("void(float64[::1], float64[:, ::1], float64[::1])")
+def esc_outputs(commands, esc, out):
+    """Rotor speed per ESC output (rad/s) from actuator_motors `commands`; esc rows
+    (SIM_GZ_EC_MIN, MAX, DIS)."""
+    for i in range(out.shape[0]):
+        u = commands[i] if i < commands.shape[0] else math.nan
+        if u != u:
+            out[i] = esc[i, 2]
+        else:
+            lo = esc[i, 0]
+            out[i] = lo + (esc[i, 1] - lo) * (0.0 if u < 0.0 else 1.0 if u > 1.0 else u)
+
+
 class Vehicle:
     """A simulated multirotor: JSBSim airframe and sensors, flown by its flight controller."""
 
@@ -95,6 +109,9 @@ class Vehicle:
         self._motors = len(self.airframe.rotors)
         self._esc = [tuple(f"SIM_GZ_EC_{k}{i + 1}" for k in ("MIN", "MAX", "DIS"))
                      for i in range(self._motors)]
+        self._esc_table = np.zeros((self._motors, 3))     # MIN, MAX, DIS per output
+        self._esc_out = np.zeros(self._motors)
+        self._esc_version = None
 
     @property
     def params(self) -> Params:
@@ -122,20 +139,20 @@ class Vehicle:
             self._outputs_seq = fc.outputs_seq
             self.dyn.set_motor_commands(self._motor_commands(fc.motor_commands))
 
-    def _motor_commands(self, commands: list[float]) -> list[float]:
+    def _motor_commands(self, commands) -> list[float]:
         """PX4's gz bridge ESC outputs: actuator_motors u in [0, 1] becomes the rotor speed
         SIM_GZ_EC_MIN + (MAX - MIN) * u rad/s (idle at MIN), a stopped motor (NaN) gets
         SIM_GZ_EC_DIS. Outputs beyond CA_ROTOR_COUNT get nothing; rotors the mixer lacks
         are stopped; a motor injected off turns no more."""
         p = self.fc.params
-        out = []
-        for i, (k_min, k_max, k_dis) in enumerate(self._esc):
-            u = commands[i] if i < len(commands) else math.nan
-            if u != u:
-                out.append(float(p[k_dis]))
-            else:
-                lo = p[k_min]
-                out.append(lo + (p[k_max] - lo) * (0.0 if u < 0.0 else 1.0 if u > 1.0 else u))
+        if p.version != self._esc_version:             # PX4's parameter_update
+            self._esc_version = p.version
+            for i, names in enumerate(self._esc):
+                self._esc_table[i] = [p[k] for k in names]
+        if type(commands) is not np.ndarray:
+            commands = np.array(commands, dtype=float)
+        esc_outputs(commands, self._esc_table, self._esc_out)
+        out = self._esc_out.tolist()
         if self.fc.failures.failures:
             for i in self.fc.failures.motors_off(self._motors):
                 out[i] = 0.0

@@ -8,8 +8,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import G_M_S2
+from froshe_flight.jit import kernel
+from froshe_flight.px4.control.control_allocation import allocate_rotors
+from froshe_flight.px4.control.rate_control import rate_pid
 from froshe_flight.px4.control.attitude_control import AttitudeController
 from froshe_flight.px4.control.control_allocation import ControlAllocator
 from froshe_flight.px4.estimator import Ekf
@@ -69,9 +74,12 @@ class FlightController:
         self.q_sp = (1.0, 0.0, 0.0, 0.0)
         self.thrust_sp = 0.0
         self.rates_sp = [0.0, 0.0, 0.0]
-        self.torque_sp = [0.0, 0.0, 0.0]
+        self.torque_sp = self.rate_control.torque
         self.yaw_rate_ff = 0.0
         self.rotor_thrust = [0.0] * self.allocator.n
+        self._params_version = self._failures_version = -1     # cached parameters: stale
+        self._thr_mdl_fac = 0.0
+        self._commands = np.zeros(self.allocator.n)        # the motor outputs the rate loop writes
         # actuator_motors: 0..1 per motor, NaN = stopped (the output's disarmed value)
         self.motor_commands = [math.nan] * self.allocator.n
         self.outputs_seq = 0                              # bumped on every new actuator command
@@ -209,16 +217,33 @@ class FlightController:
             else:
                 self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
         if tick % r.rate_control == 0:
-            bg = ekf.bg
-            g = self.gyro
-            alloc = self.allocator
-            self.rate_control.set_saturation(alloc.saturation_positive, alloc.saturation_negative)
-            self.torque_sp = self.rate_control.update(
-                self.rates_sp, (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]), landed)
-            t = self.torque_sp
-            self.rotor_thrust = alloc.allocate(t[0], t[1], t[2], self.thrust_sp)
-            fac = self.params["THR_MDL_FAC"]
-            self._publish([thrust_to_command(u, fac) for u in self.rotor_thrust])
+            self._rate_control(landed)
+
+    def _rate_control(self, landed: bool) -> None:
+        """Rate control, allocation and the motor outputs, on cached parameters (re-read
+        after a parameter change, as PX4's modules do on parameter_update)."""
+        rc, alloc = self.rate_control, self.allocator
+        if self.params.version != self._params_version or \
+                self.failures.version != self._failures_version:
+            self._params_version = self.params.version
+            self._failures_version = self.failures.version
+            rc.refresh()
+            alloc.refresh()
+            self._thr_mdl_fac = self.params["THR_MDL_FAC"]
+            if self._commands.shape[0] != alloc.n:
+                self._commands = np.zeros(alloc.n)
+        g, bg = self.gyro, self.ekf.bg
+        rs = self.rates_sp
+        if type(rs) is not np.ndarray:
+            rs = self.rates_sp = np.array(rs, dtype=float)
+        alloc.saturated = _rate_tick(
+            rc.gains, rc.dgyro_coef, rc.dgyro_delay, rc.integral, rc.rate_dot, rc._prev, rc.sat,
+            rs, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt, rc.torque,
+            alloc.mix_rows, alloc.allocated_rows, alloc.exact, alloc.sat, alloc.unallocated,
+            alloc.u, self.thrust_sp, self._thr_mdl_fac, self._commands)
+        self.torque_sp = rc.torque
+        self.rotor_thrust = alloc.u
+        self._publish(self._commands)
 
     def _hover_thrust_estimate(self, landed: bool) -> None:
         """mc_hover_thrust_estimator on this estimator output: armed and in the air (1 m above
@@ -244,6 +269,7 @@ class FlightController:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 
 
+@kernel("float64(float64, float64)")
 def thrust_to_command(thrust: float, fac: float) -> float:
     """Invert PX4's thrust model rel_thrust = fac * u^2 + (1 - fac) * u (FunctionMotors)."""
     if thrust <= 0.0:
@@ -252,3 +278,24 @@ def thrust_to_command(thrust: float, fac: float) -> float:
         return thrust
     b = 1.0 - fac
     return -b / (2.0 * fac) + math.sqrt(b * b / (4.0 * fac * fac) + thrust / fac)
+
+
+@kernel("boolean(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, "
+        "float64, boolean, float64, float64[::1], float64[:, ::1], float64[:, ::1], boolean, "
+        "float64[::1], float64[::1], float64[::1], float64, float64, float64[::1])")
+def _rate_tick(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g0, g1, g2,
+               b0, b1, b2, landed, dt, torque, rows, allocated, exact, sat, un, u, thrust_sp,
+               fac, commands):
+    """The 250 Hz path in one call: the allocator's last saturation to the rate controller,
+    rate PID on the bias-corrected gyro, allocation with desaturation, thrust model inverse.
+    Returns whether a rotor was clipped."""
+    for j in range(6):
+        rc_sat[j] = sat[j]
+    rate_pid(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g0 - b0, g1 - b1,
+             g2 - b2, landed, dt, torque)
+    saturated = allocate_rotors(rows, allocated, exact, torque[0], torque[1], torque[2],
+                                thrust_sp, u, un, sat)
+    for i in range(u.shape[0]):
+        commands[i] = thrust_to_command(u[i], fac)
+    return saturated

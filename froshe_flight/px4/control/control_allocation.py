@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 
+from froshe_flight.jit import kernel
 from froshe_flight.px4.params import Params
 
 MAX_ROTORS = 8                                  # PX4's max_num_mc_motors
-_NONE = [False, False, False]
 _ROTOR_FIELDS = ("PX", "PY", "PZ", "AX", "AY", "AZ", "KM", "CT")
 
 
@@ -57,12 +57,20 @@ class ControlAllocator:
         self.params = params
         self.failures = failures              # FailureInjector: motors reported failed
         self.saturated = False
-        self.unallocated = [0.0, 0.0, 0.0, 0.0]     # setpoint - allocated: roll, pitch, yaw, thrust
-        self.saturation_positive = [False, False, False]
-        self.saturation_negative = [False, False, False]
+        self.unallocated = np.zeros(4)        # setpoint - allocated: roll, pitch, yaw, thrust
+        self.sat = np.zeros(6)                # positive (0:3) / negative (3:6) saturation, 0/1
         self._failed: tuple[int, ...] = ()
         self._failures_version = failures.version if failures is not None else 0
         self._build(rotor_geometry(params))
+
+    @property
+    def saturation_positive(self) -> list[bool]:
+        """Per torque axis: more was asked than could be allocated (control_allocator_status)."""
+        return [bool(s) for s in self.sat[:3]]
+
+    @property
+    def saturation_negative(self) -> list[bool]:
+        return [bool(s) for s in self.sat[3:]]
 
     def _build(self, geometry) -> None:
         self.geometry = geometry
@@ -85,22 +93,23 @@ class ControlAllocator:
                     mix[:, col] /= k
                     scales[col] = k
         self.mix = mix
+        self.mix_rows = np.ascontiguousarray(mix.T)       # 4 x n: roll, pitch, yaw, thrust
         # allocated control in the normalised units of the setpoint: diag(scale) * B * u
         allocated = np.diag(scales) @ usable
-        self._allocated = allocated.tolist()
+        self.allocated_rows = np.ascontiguousarray(allocated)
         # full rank: whatever fits in [0, 1] is allocated exactly (nothing to report)
-        self._exact = bool(self.n) and np.allclose(allocated @ mix, np.eye(4), atol=1e-9)
-        self._roll = mix[:, 0].tolist()
-        self._pitch = mix[:, 1].tolist()
-        self._yaw = mix[:, 2].tolist()
-        self._thrust = mix[:, 3].tolist()
+        self.exact = bool(self.n) and bool(np.allclose(allocated @ mix, np.eye(4), atol=1e-9))
+        self.u = np.zeros(self.n)             # the last allocation
         self._params_version = self.params.version
 
-    def _refresh(self) -> None:
+    def refresh(self) -> None:
         """Rebuild when a CA_* parameter changed (checked only after some parameter did) or
         a motor failure is reported with CA_FAILURE_MODE 1."""
-        self._params_version = self.params.version
         f = self.failures
+        if self.params.version == self._params_version and (
+                f is None or f.version == self._failures_version):
+            return
+        self._params_version = self.params.version
         if f is not None:
             self._failures_version = f.version
         failed = tuple(f.motors_off(self.n)) if f is not None and \
@@ -112,50 +121,10 @@ class ControlAllocator:
 
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> list[float]:
         """Normalised rotor thrusts in [0, 1] (fraction of each rotor's maximum thrust)."""
-        if self.params.version != self._params_version or (
-                self.failures is not None and self.failures.version != self._failures_version):
-            self._refresh()
-        r, p, y, t = self._roll, self._pitch, self._yaw, self._thrust
-        u = [r[i] * roll + p[i] * pitch + t[i] * thrust + y[i] * yaw for i in range(self.n)]
-        self.saturated = False
-        if min(u) >= 0.0 and max(u) <= 1.0:   # the common case: nothing saturates
-            if not self._exact:
-                self._status((roll, pitch, yaw, thrust), u)
-            elif self.saturation_positive != _NONE or self.saturation_negative != _NONE or \
-                    any(self.unallocated):
-                self.unallocated = [0.0, 0.0, 0.0, 0.0]
-                self.saturation_positive = [False, False, False]
-                self.saturation_negative = [False, False, False]
-            return u
-        u = [r[i] * roll + p[i] * pitch + t[i] * thrust for i in range(self.n)]
-        _desaturate(u, t, 0.0, 1.0)
-        for i in range(self.n):
-            u[i] += y[i] * yaw
-        _desaturate(u, y, 0.0, 1.0)
-        _desaturate(u, t, 0.0, 1.15)      # PX4: a little thrust may give way to keep some yaw
-        for i in range(self.n):
-            if u[i] < 0.0:
-                u[i] = 0.0
-                self.saturated = True
-            elif u[i] > 1.0:
-                u[i] = 1.0
-                self.saturated = True
-        self._status((roll, pitch, yaw, thrust), u)
-        return u
-
-    def _status(self, setpoint, u) -> None:
-        """PX4 control_allocator_status: unallocated = setpoint - B u; a torque axis counts as
-        saturated (in the sign of what is missing) unless the whole torque was achieved."""
-        un = self.unallocated
-        for j in range(4):
-            row, x = self._allocated[j], setpoint[j]
-            for i in range(self.n):
-                x -= row[i] * u[i]
-            un[j] = x
-        achieved = un[0] * un[0] + un[1] * un[1] + un[2] * un[2] < 1e-6
-        for j in range(3):
-            self.saturation_positive[j] = not achieved and un[j] > 1e-7
-            self.saturation_negative[j] = not achieved and un[j] < -1e-7
+        self.refresh()
+        self.saturated = allocate_rotors(self.mix_rows, self.allocated_rows, self.exact, roll,
+                                         pitch, yaw, thrust, self.u, self.unallocated, self.sat)
+        return self.u.tolist()
 
     def wrench(self, u) -> np.ndarray:
         """Physical (roll, pitch, yaw torque N*m, thrust N) produced by rotor thrust fractions
@@ -164,27 +133,92 @@ class ControlAllocator:
         return self.effectiveness @ (np.asarray(u) * ct_max)
 
 
-def _gain(u, d, lo, hi) -> float:
+@kernel("float64(float64[::1], float64[:, ::1], int64, float64, float64)")
+def _gain(u, rows, d, lo, hi):
+    """Step along mixer row `d` that brings the most saturated rotors back into [lo, hi]."""
     k_min = k_max = 0.0
-    for ui, di in zip(u, d):
+    for i in range(u.shape[0]):
+        di = rows[d, i]
         if abs(di) < 1e-6:
             continue
+        ui = u[i]
         if ui < lo:
             k = (lo - ui) / di
-            k_min, k_max = min(k_min, k), max(k_max, k)
+            k_min = k if k < k_min else k_min
+            k_max = k if k > k_max else k_max
         if ui > hi:
             k = (hi - ui) / di
-            k_min, k_max = min(k_min, k), max(k_max, k)
+            k_min = k if k < k_min else k_min
+            k_max = k if k > k_max else k_max
     return k_min + k_max
 
 
-def _desaturate(u, d, lo, hi) -> None:
-    """Move u along d until it fits [lo, hi] as well as it can (PX4 desaturateActuators)."""
-    k = _gain(u, d, lo, hi)
-    if k:
-        for i in range(len(u)):
-            u[i] += k * d[i]
-        k = _gain(u, d, lo, hi)
-        if k:
-            for i in range(len(u)):
-                u[i] += 0.5 * k * d[i]
+@kernel("void(float64[::1], float64[:, ::1], int64, float64, float64)")
+def _desaturate(u, rows, d, lo, hi):
+    """Move u along mixer row d until it fits [lo, hi] as well as it can (PX4
+    desaturateActuators)."""
+    k = _gain(u, rows, d, lo, hi)
+    if k != 0.0:
+        for i in range(u.shape[0]):
+            u[i] += k * rows[d, i]
+        k = _gain(u, rows, d, lo, hi)
+        if k != 0.0:
+            for i in range(u.shape[0]):
+                u[i] += 0.5 * k * rows[d, i]
+
+
+@kernel("void(float64[:, ::1], float64, float64, float64, float64, float64[::1], float64[::1], "
+        "float64[::1])")
+def _status(allocated, roll, pitch, yaw, thrust, u, un, sat):
+    """PX4 control_allocator_status: unallocated = setpoint - B u; a torque axis counts as
+    saturated (in the sign of what is missing) unless the whole torque was achieved."""
+    setpoint = (roll, pitch, yaw, thrust)
+    for j in range(4):
+        x = setpoint[j]
+        for i in range(u.shape[0]):
+            x -= allocated[j, i] * u[i]
+        un[j] = x
+    achieved = un[0] * un[0] + un[1] * un[1] + un[2] * un[2] < 1e-6
+    for j in range(3):
+        sat[j] = 1.0 if not achieved and un[j] > 1e-7 else 0.0
+        sat[3 + j] = 1.0 if not achieved and un[j] < -1e-7 else 0.0
+
+
+@kernel("boolean(float64[:, ::1], float64[:, ::1], boolean, float64, float64, float64, float64, "
+        "float64[::1], float64[::1], float64[::1])")
+def allocate_rotors(rows, allocated, exact, roll, pitch, yaw, thrust, u, un, sat):
+    """Rotor thrusts into u (mixer rows roll, pitch, yaw, thrust); unallocated control and
+    saturation into un / sat. Returns whether a rotor was clipped."""
+    n = u.shape[0]
+    for i in range(n):
+        u[i] = rows[0, i] * roll + rows[1, i] * pitch + rows[3, i] * thrust + rows[2, i] * yaw
+    lo = hi = u[0] if n else 0.0              # Python's min()/max() order (NaN included)
+    for i in range(1, n):
+        lo = u[i] if u[i] < lo else lo
+        hi = u[i] if u[i] > hi else hi
+    if lo >= 0.0 and hi <= 1.0:               # the common case: nothing saturates
+        if not exact:
+            _status(allocated, roll, pitch, yaw, thrust, u, un, sat)
+        else:
+            for j in range(6):
+                sat[j] = 0.0
+            for j in range(4):
+                un[j] = 0.0
+        return False
+    for i in range(n):
+        u[i] = rows[0, i] * roll + rows[1, i] * pitch + rows[3, i] * thrust
+    _desaturate(u, rows, 3, 0.0, 1.0)
+    for i in range(n):
+        u[i] += rows[2, i] * yaw
+    _desaturate(u, rows, 2, 0.0, 1.0)
+    _desaturate(u, rows, 3, 0.0, 1.15)        # PX4: a little thrust may give way to keep some yaw
+    saturated = False
+    for i in range(n):
+        if u[i] < 0.0:
+            u[i] = 0.0
+            saturated = True
+        elif u[i] > 1.0:
+            u[i] = 1.0
+            saturated = True
+    _status(allocated, roll, pitch, yaw, thrust, u, un, sat)
+    return saturated

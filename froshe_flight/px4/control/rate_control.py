@@ -1,20 +1,61 @@
 """PX4 mc_rate_control (lib/rate_control/rate_control.cpp, MulticopterRateControl.cpp): body-rate
 PID with feed-forward, the MC_*RATE_K gain on P, I and D, the D term on the gyro derivative
 low-passed at IMU_DGYRO_CUTOFF (vehicle_angular_velocity), and integrators that shrink with
-large errors and stop on the mixer's saturation; output: normalised torque for the allocation."""
+large errors and stop on the mixer's saturation; output: normalised torque for the allocation.
+
+The law is a kernel over preallocated arrays; gains are cached in an array and re-read when a
+parameter changes (PX4's parameter_update)."""
 from __future__ import annotations
 
 import math
 
-from froshe_flight.px4.control.mathlib import LowPassFilter2p
+import numpy as np
+
+from froshe_flight.jit import kernel
+from froshe_flight.px4.control.mathlib import lpf2p_apply, lpf2p_coefficients
 from froshe_flight.px4.params import Params
 
-# per axis: K, P, I, D, FF, integrator limit (PX4 names)
+# per axis: K, P, I, D, FF, integrator limit (PX4 names); the rows of RateController.gains
 _GAINS = tuple((f"MC_{a}RATE_K", f"MC_{a}RATE_P", f"MC_{a}RATE_I", f"MC_{a}RATE_D",
                 f"MC_{a}RATE_FF", lim)
                for a, lim in (("ROLL", "MC_RR_INT_LIM"), ("PITCH", "MC_PR_INT_LIM"),
                               ("YAW", "MC_YR_INT_LIM")))
 _I_SHRINK = 1.0 / math.radians(400.0)          # PX4: I factor 1 - (error / 400 deg/s)^2
+
+
+@kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1], float64[::1], float64[::1], float64, float64, float64, boolean, float64, "
+        "float64[::1])")
+def rate_pid(gains, coef, delay, integral, rate_dot, prev, sat, rates_sp, r0, r1, r2, landed,
+             dt, out):
+    """One rate-control step on the body rates (r0, r1, r2): torque into `out`; integral,
+    rate_dot, the D filters' delay and prev (last rates, prev[3] = 1 once set) updated;
+    sat[0:3] / sat[3:6] the allocator's positive / negative saturation per axis."""
+    rates = (r0, r1, r2)
+    for i in range(3):
+        k = gains[i, 0]
+        rate = rates[i]
+        if prev[3] != 0.0:                  # angular acceleration: filtered gyro derivative
+            rate_dot[i] = lpf2p_apply(coef, delay, i, (rate - prev[i]) / dt)
+        err = rates_sp[i] - rate
+        out[i] = k * (gains[i, 1] * err - gains[i, 3] * rate_dot[i]) + integral[i] + \
+            gains[i, 4] * rates_sp[i]
+        if not landed:
+            e = err
+            if sat[i] != 0.0 and e > 0.0:
+                e = 0.0                      # would push further into positive saturation
+            if sat[3 + i] != 0.0 and e < 0.0:
+                e = 0.0
+            f = e * _I_SHRINK
+            f = 1.0 - f * f
+            x = integral[i] + (f if f > 0.0 else 0.0) * k * gains[i, 2] * e * dt
+            lim = gains[i, 5]
+            if math.isfinite(x):
+                integral[i] = -lim if x < -lim else lim if x > lim else x
+    prev[0] = r0
+    prev[1] = r1
+    prev[2] = r2
+    prev[3] = 1.0
 
 
 class RateController:
@@ -23,51 +64,53 @@ class RateController:
     def __init__(self, params: Params, dt: float):
         self.params = params
         self.dt = dt
+        self.gains = np.zeros((3, 6))
         self._cutoff = None
+        self._params_version = None
+        self.torque = np.zeros(3)           # the last output
+        self.sat = np.zeros(6)              # positive (0:3) / negative (3:6) saturation, 0/1
         self.reset()
 
     def reset(self) -> None:
-        self.integral = [0.0, 0.0, 0.0]
-        self.rate_dot = [0.0, 0.0, 0.0]
-        self.saturation_positive = [False, False, False]    # from control_allocator_status
-        self.saturation_negative = [False, False, False]
-        self._prev = None
+        self.integral = np.zeros(3)
+        self.rate_dot = np.zeros(3)
+        self.sat[:] = 0.0
+        self._prev = np.zeros(4)            # last rates, [3] = 1 once there is one
         self._filters()
+
+    @property
+    def saturation_positive(self) -> list[bool]:
+        return [bool(s) for s in self.sat[:3]]
+
+    @property
+    def saturation_negative(self) -> list[bool]:
+        return [bool(s) for s in self.sat[3:]]
 
     def _filters(self) -> None:
         self._cutoff = self.params["IMU_DGYRO_CUTOFF"]
-        self._dgyro = [LowPassFilter2p(1.0 / self.dt, self._cutoff) for _ in range(3)]
+        self.dgyro_coef = lpf2p_coefficients(1.0 / self.dt, self._cutoff)
+        self.dgyro_delay = np.zeros(6)      # three filters, (d1, d2) each
+
+    def refresh(self) -> None:
+        """Re-read the gains after a parameter change; a new D cutoff restarts the filters."""
+        pr = self.params
+        if pr.version == self._params_version:
+            return
+        self._params_version = pr.version
+        for i, names in enumerate(_GAINS):
+            for j, name in enumerate(names):
+                self.gains[i, j] = pr[name]
+        if pr["IMU_DGYRO_CUTOFF"] != self._cutoff:
+            self._filters()
 
     def set_saturation(self, positive, negative) -> None:
         """PX4 setSaturationStatus, fed from the allocator's unallocated torque."""
-        self.saturation_positive = list(positive)
-        self.saturation_negative = list(negative)
+        self.sat[:3] = positive
+        self.sat[3:] = negative
 
-    def update(self, rates_sp, rates, landed: bool):
-        pr, dt = self.params, self.dt
-        if pr["IMU_DGYRO_CUTOFF"] != self._cutoff:
-            self._filters()
-        prev, rd, integ = self._prev, self.rate_dot, self.integral
-        out = [0.0, 0.0, 0.0]
-        for i in range(3):
-            kk, kp, ki, kd, kff, klim = _GAINS[i]
-            k = pr[kk]
-            rate = rates[i]
-            if prev is not None:            # angular acceleration: filtered gyro derivative
-                rd[i] = self._dgyro[i].apply((rate - prev[i]) / dt)
-            err = rates_sp[i] - rate
-            out[i] = k * (pr[kp] * err - pr[kd] * rd[i]) + integ[i] + pr[kff] * rates_sp[i]
-            if not landed:
-                e = err
-                if self.saturation_positive[i] and e > 0.0:
-                    e = 0.0                  # would push further into positive saturation
-                if self.saturation_negative[i] and e < 0.0:
-                    e = 0.0
-                f = e * _I_SHRINK
-                f = 1.0 - f * f
-                x = integ[i] + (f if f > 0.0 else 0.0) * k * pr[ki] * e * dt
-                lim = pr[klim]
-                if math.isfinite(x):
-                    integ[i] = -lim if x < -lim else lim if x > lim else x
-        self._prev = rates
-        return out
+    def update(self, rates_sp, rates, landed: bool) -> np.ndarray:
+        self.refresh()
+        rate_pid(self.gains, self.dgyro_coef, self.dgyro_delay, self.integral, self.rate_dot,
+                 self._prev, self.sat, np.asarray(rates_sp, dtype=float), rates[0], rates[1],
+                 rates[2], bool(landed), self.dt, self.torque)
+        return self.torque
