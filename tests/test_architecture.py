@@ -43,7 +43,7 @@ def test_flight_core_never_imports_the_mission_side():
 
 # what the flight software may use: itself, the wire and the pure utilities; never the world
 FLIGHT_SOFTWARE_MAY_USE = ("froshe_flight.px4", "froshe_flight.mavlink", "froshe_flight.frames",
-                           "froshe_flight.clock", "froshe_flight.errors")
+                           "froshe_flight.clock", "froshe_flight.errors", "froshe_flight.jit")
 
 
 def test_flight_software_never_imports_the_simulated_world():
