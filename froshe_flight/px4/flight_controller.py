@@ -73,7 +73,7 @@ class FlightController:
         self.accel = (0.0, 0.0, 0.0)
         self.q_sp = (1.0, 0.0, 0.0, 0.0)
         self.thrust_sp = 0.0
-        self.rates_sp = [0.0, 0.0, 0.0]
+        self.rates_sp = np.zeros(3)                     # written in place by attitude control
         self.torque_sp = self.rate_control.torque
         self.yaw_rate_ff = 0.0
         self.rotor_thrust = [0.0] * self.allocator.n
@@ -213,9 +213,9 @@ class FlightController:
             landed = self.is_landed
         if tick % r.attitude_control == 0:
             if att is not None and att.q is None:
-                self.rates_sp = list(att.body_rates)
+                self.rates_sp[:] = att.body_rates
             else:
-                self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
+                self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff, self.rates_sp)
         if tick % r.rate_control == 0:
             self._rate_control(landed)
 
@@ -233,12 +233,9 @@ class FlightController:
             if self._commands.shape[0] != alloc.n:
                 self._commands = np.zeros(alloc.n)
         g, bg = self.gyro, self.ekf.bg
-        rs = self.rates_sp
-        if type(rs) is not np.ndarray:
-            rs = self.rates_sp = np.array(rs, dtype=float)
         alloc.saturated = _rate_tick(
             rc.gains, rc.dgyro_coef, rc.dgyro_delay, rc.integral, rc.rate_dot, rc._prev, rc.sat,
-            rs, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt, rc.torque,
+            self.rates_sp, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt, rc.torque,
             alloc.mix_rows, alloc.allocated_rows, alloc.exact, alloc.sat, alloc.unallocated,
             alloc.u, self.thrust_sp, self._thr_mdl_fac, self._commands)
         self.torque_sp = rc.torque
