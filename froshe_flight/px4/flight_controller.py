@@ -14,12 +14,13 @@ from froshe_flight.clock import SimClock
 from froshe_flight.frames import G_M_S2
 from froshe_flight.jit import kernel
 from froshe_flight.px4.control.control_allocation import allocate_rotors
+from froshe_flight.px4.control.mathlib import hypot
 from froshe_flight.px4.control.rate_control import rate_pid
 from froshe_flight.px4.control.attitude_control import AttitudeController
 from froshe_flight.px4.control.control_allocation import ControlAllocator
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.failure_injector import FailureInjector
-from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator
+from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator, hte_update
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
 from froshe_flight.px4.control.rate_control import RateController
@@ -255,13 +256,11 @@ class FlightController:
             hte.invalidate()
             return
         w, x, y, z = ekf.q
-        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-        f, ba = self._accel_mean, ekf.ba
-        acc_down = r20 * (f[0] - ba[0]) + r21 * (f[1] - ba[1]) + r22 * (f[2] - ba[2]) + G_M_S2
-        thrust_up = (self.thrust_sp - self.allocator.unallocated[3]) * r22
-        v = ekf.v
-        hte.update(self._ekf_dt, -acc_down, thrust_up, math.hypot(v[0], v[1]), v[2],
-                   self.clock.time_us * 1e-6)
+        f, ba, v = self._accel_mean, ekf.ba, ekf.v
+        hte.refresh()
+        _hover_thrust_tick(hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1],
+                           ba[2], self.thrust_sp, self.allocator.unallocated[3], v[0], v[1],
+                           v[2], self._ekf_dt, self.clock.time_us * 1e-6)
         if hte.valid and self.params["MPC_USE_HTE"]:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 
@@ -296,3 +295,16 @@ def _rate_tick(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g
     for i in range(u.shape[0]):
         commands[i] = thrust_to_command(u[i], fac)
     return saturated
+
+
+@kernel("void(float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, "
+        "float64, float64, float64, float64, float64, float64, float64, float64, float64, "
+        "float64, float64)")
+def _hover_thrust_tick(state, gains, w, x, y, z, f0, f1, f2, ba0, ba1, ba2, thrust_sp,
+                       unallocated_thrust, v0, v1, v2, dt, time_s):
+    """The hover thrust estimator's inputs from the estimate (attitude q, mean specific force
+    f minus the accelerometer bias, velocity) and the allocated thrust, then its step."""
+    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    acc_down = r20 * (f0 - ba0) + r21 * (f1 - ba1) + r22 * (f2 - ba2) + G_M_S2
+    thrust_up = (thrust_sp - unallocated_thrust) * r22
+    hte_update(state, gains, dt, -acc_down, thrust_up, hypot(v0, v1), v2, time_s)
