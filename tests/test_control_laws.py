@@ -188,3 +188,37 @@ def test_hover_thrust_estimate_converges_to_the_model_within_2pct_in_10s():
     assert hte.valid
     assert abs(hte.hover_thrust - true) / true < 0.02
     assert v.fc.position_control.hover_thrust == pytest.approx(hte.hover_thrust)
+
+
+# --- kernels: what they must keep of Python ------------------------------------------------
+def test_kernel_hypot_is_pythons_bit_for_bit():
+    # the position loop's hypot must round as CPython's math.hypot does, or a run would not
+    # reproduce the records made before the loop was compiled
+    from froshe_flight.px4.control.mathlib import hypot
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(20000) * 10.0 ** rng.uniform(-300, 300, 20000)
+    y = rng.standard_normal(20000) * 10.0 ** rng.uniform(-300, 300, 20000)
+    pairs = list(zip(x.tolist(), y.tolist())) + [
+        (0.0, 0.0), (-0.0, 3.0), (5e-324, 0.0), (1e-310, 3e-311), (math.inf, NAN),
+        (NAN, 1.0), (1e308, 1e308), (3.0, 4.0)]
+    bad = [(a, b) for a, b in pairs
+           if not (hypot(a, b) == math.hypot(a, b) or math.isnan(hypot(a, b)) and
+                   math.isnan(math.hypot(a, b)))]
+    assert bad == []
+
+
+def test_a_gain_set_in_flight_reaches_the_cached_gains():
+    # PARAM_SET between two steps: the next step flies on the new value (parameter_update)
+    p = Params()
+    rc = RateController(p, 0.004)
+    out = rc.update([1.0, 0.0, 0.0], (0.0, 0.0, 0.0), landed=True)
+    assert out[0] == pytest.approx(0.15, abs=1e-12)                 # MC_ROLLRATE_P * 1 rad/s
+    p.set("MC_ROLLRATE_P", 0.3)
+    out = rc.update([1.0, 0.0, 0.0], (0.0, 0.0, 0.0), landed=True)
+    assert out[0] == pytest.approx(0.3, abs=1e-12)
+    pc = PositionController(p, 0.008)
+    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    assert pc.vel_sp_total[0] == pytest.approx(0.95)
+    p.set("MPC_XY_P", 0.5)
+    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    assert pc.vel_sp_total[0] == pytest.approx(0.5)
