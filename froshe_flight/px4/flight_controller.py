@@ -258,10 +258,10 @@ class FlightController:
         w, x, y, z = ekf.q
         f, ba, v = self._accel_mean, ekf.ba, ekf.v
         hte.refresh()
-        _hover_thrust_tick(hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1],
+        valid = _hover_thrust_tick(hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1],
                            ba[2], self.thrust_sp, self.allocator.unallocated[3], v[0], v[1],
                            v[2], self._ekf_dt, self.clock.time_us * 1e-6)
-        if hte.valid and self.params["MPC_USE_HTE"]:
+        if valid and self.params["MPC_USE_HTE"]:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 
 
@@ -297,14 +297,15 @@ def _rate_tick(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g
     return saturated
 
 
-@kernel("void(float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, "
+@kernel("boolean(float64[::1], float64[::1], float64, float64, float64, float64, float64, "
         "float64, float64, float64, float64, float64, float64, float64, float64, float64, "
-        "float64, float64)")
+        "float64, float64, float64)")
 def _hover_thrust_tick(state, gains, w, x, y, z, f0, f1, f2, ba0, ba1, ba2, thrust_sp,
                        unallocated_thrust, v0, v1, v2, dt, time_s):
     """The hover thrust estimator's inputs from the estimate (attitude q, mean specific force
-    f minus the accelerometer bias, velocity) and the allocated thrust, then its step."""
+    f minus the accelerometer bias, velocity) and the allocated thrust, then its step.
+    Returns whether the estimate is valid."""
     r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
     acc_down = r20 * (f0 - ba0) + r21 * (f1 - ba1) + r22 * (f2 - ba2) + G_M_S2
     thrust_up = (thrust_sp - unallocated_thrust) * r22
-    hte_update(state, gains, dt, -acc_down, thrust_up, hypot(v0, v1), v2, time_s)
+    return hte_update(state, gains, dt, -acc_down, thrust_up, hypot(v0, v1), v2, time_s)

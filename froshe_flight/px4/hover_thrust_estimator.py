@@ -30,10 +30,11 @@ _HOVER, _VAR, _ACC_VAR, _INNOV, _INNOV_VAR, _RATIO, _RES_LPF, _RATIO_LPF, _DT, _
 _Q, _VZ_THR, _VXY_THR, _GATE, _LO, _HI = range(6)
 
 
-@kernel("void(float64[::1], float64[::1], float64, float64, float64, float64, float64, float64)")
+@kernel("boolean(float64[::1], float64[::1], float64, float64, float64, float64, float64, float64)")
 def hte_update(s, g, dt, acc_up, thrust_up, speed_xy, speed_z, time_s):
     """One estimator step: predict over `dt`, fuse the measured upward acceleration `acc_up`
-    (m/s^2) against the allocated upward thrust `thrust_up` (normalised)."""
+    (m/s^2) against the allocated upward thrust `thrust_up` (normalised); returns whether
+    the estimate is valid."""
     q = g[_Q]
     s[_VAR] += q * dt * dt
     s[_DT] = dt
@@ -80,6 +81,7 @@ def hte_update(s, g, dt, acc_up, thrust_up, speed_xy, speed_z, time_s):
             s[_VALID_SINCE] = time_s
         if s[_VALID] == 0.0 and time_s - s[_VALID_SINCE] >= _VALID_HOLD_S:
             s[_VALID] = 1.0
+    return s[_VALID] != 0.0
 
 
 def _field(i: int, doc: str):

@@ -93,9 +93,7 @@ class PositionController:
     def update_hover_thrust(self, hover: float) -> None:
         """Take a new hover thrust, moving the vertical integrator so that the thrust output
         does not jump (PX4 PositionControl::updateHoverThrust)."""
-        prev, self.hover_thrust = self.hover_thrust, hover
-        a = self.acc_sp[2]
-        self.vel_int[2] += (a - G_M_S2) * prev / hover + G_M_S2 - a
+        hover_thrust_update(self.state, self.scalars, hover)
 
     def update(self, sp: Setpoint, pos, vel, yaw: float, landed: bool):
         """Returns (q_sp, collective thrust in [0, 1], yaw-rate feed-forward)."""
@@ -106,6 +104,15 @@ class PositionController:
                      pos[0], pos[1], pos[2], vel[0], vel[1], vel[2], bool(landed), self.dt,
                      self.gains, self.state, self.scalars, out)
         return self.q_sp, float(out[4]), float(out[5])
+
+
+@kernel("void(float64[:, ::1], float64[::1], float64)")
+def hover_thrust_update(state, scalars, hover):
+    """PositionControl::updateHoverThrust on the state rows and scalars (hover thrust first)."""
+    prev = scalars[0]
+    scalars[0] = hover
+    a = state[_ACC_SP, 2]
+    state[_VEL_INT, 2] += (a - G_M_S2) * prev / hover + G_M_S2 - a
 
 
 @kernel("float64(float64, float64)")
