@@ -13,17 +13,15 @@ import numpy as np
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import G_M_S2
 from froshe_flight.jit import kernel
-from froshe_flight.px4.control.control_allocation import allocate_rotors
-from froshe_flight.px4.control.mathlib import hypot
-from froshe_flight.px4.control.rate_control import rate_pid
 from froshe_flight.px4.control.attitude_control import AttitudeController
-from froshe_flight.px4.control.control_allocation import ControlAllocator
+from froshe_flight.px4.control.control_allocation import ControlAllocator, allocate_rotors
+from froshe_flight.px4.control.mathlib import hypot
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.failure_injector import FailureInjector
 from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator, hte_update
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
-from froshe_flight.px4.control.rate_control import RateController
+from froshe_flight.px4.control.rate_control import ROW_SAT, ROW_TORQUE, RateController, rate_pid
 from froshe_flight.px4.topics import AttitudeTarget, BaroSample, GpsFix, SensorBus, Setpoint
 
 
@@ -235,10 +233,9 @@ class FlightController:
                 self._commands = np.zeros(alloc.n)
         g, bg = self.gyro, self.ekf.bg
         alloc.saturated = _rate_tick(
-            rc.gains, rc.dgyro_coef, rc.dgyro_delay, rc.integral, rc.rate_dot, rc._prev, rc.sat,
-            self.rates_sp, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt, rc.torque,
-            alloc.mix_rows, alloc.allocated_rows, alloc.exact, alloc.sat, alloc.unallocated,
-            alloc.u, self.thrust_sp, self._thr_mdl_fac, self._commands)
+            rc.mem, self.rates_sp, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt,
+            alloc.rows, alloc.exact, alloc.status, alloc.u, self.thrust_sp, self._thr_mdl_fac,
+            self._commands)
         self.torque_sp = rc.torque
         self.rotor_thrust = alloc.u
         self._publish(self._commands)
@@ -276,22 +273,19 @@ def thrust_to_command(thrust: float, fac: float) -> float:
     return -b / (2.0 * fac) + math.sqrt(b * b / (4.0 * fac * fac) + thrust / fac)
 
 
-@kernel("boolean(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, "
-        "float64, boolean, float64, float64[::1], float64[:, ::1], float64[:, ::1], boolean, "
-        "float64[::1], float64[::1], float64[::1], float64, float64, float64[::1])")
-def _rate_tick(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g0, g1, g2,
-               b0, b1, b2, landed, dt, torque, rows, allocated, exact, sat, un, u, thrust_sp,
-               fac, commands):
+@kernel("boolean(float64[:, ::1], float64[::1], float64, float64, float64, float64, float64, "
+        "float64, boolean, float64, float64[:, ::1], boolean, float64[::1], float64[::1], float64, "
+        "float64, float64[::1])")
+def _rate_tick(rc_mem, rates_sp, g0, g1, g2, b0, b1, b2, landed, dt, rows, exact, status, u,
+               thrust_sp, fac, commands):
     """The 250 Hz path in one call: the allocator's last saturation to the rate controller,
     rate PID on the bias-corrected gyro, allocation with desaturation, thrust model inverse.
     Returns whether a rotor was clipped."""
     for j in range(6):
-        rc_sat[j] = sat[j]
-    rate_pid(gains, coef, delay, integral, rate_dot, prev, rc_sat, rates_sp, g0 - b0, g1 - b1,
-             g2 - b2, landed, dt, torque)
-    saturated = allocate_rotors(rows, allocated, exact, torque[0], torque[1], torque[2],
-                                thrust_sp, u, un, sat)
+        rc_mem[ROW_SAT, j] = status[4 + j]
+    rate_pid(rc_mem, rates_sp, g0 - b0, g1 - b1, g2 - b2, landed, dt)
+    saturated = allocate_rotors(rows, exact, rc_mem[ROW_TORQUE, 0], rc_mem[ROW_TORQUE, 1],
+                                rc_mem[ROW_TORQUE, 2], thrust_sp, u, status)
     for i in range(u.shape[0]):
         commands[i] = thrust_to_command(u[i], fac)
     return saturated

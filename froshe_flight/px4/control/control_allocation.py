@@ -57,8 +57,9 @@ class ControlAllocator:
         self.params = params
         self.failures = failures              # FailureInjector: motors reported failed
         self.saturated = False
-        self.unallocated = np.zeros(4)        # setpoint - allocated: roll, pitch, yaw, thrust
-        self.sat = np.zeros(6)                # positive (0:3) / negative (3:6) saturation, 0/1
+        self.status = np.zeros(10)            # control_allocator_status, the two views below
+        self.unallocated = self.status[:4]    # setpoint - allocated: roll, pitch, yaw, thrust
+        self.sat = self.status[4:]            # positive (0:3) / negative (3:6) saturation, 0/1
         self._failed: tuple[int, ...] = ()
         self._failures_version = failures.version if failures is not None else 0
         self._build(rotor_geometry(params))
@@ -93,10 +94,10 @@ class ControlAllocator:
                     mix[:, col] /= k
                     scales[col] = k
         self.mix = mix
-        self.mix_rows = np.ascontiguousarray(mix.T)       # 4 x n: roll, pitch, yaw, thrust
         # allocated control in the normalised units of the setpoint: diag(scale) * B * u
         allocated = np.diag(scales) @ usable
-        self.allocated_rows = np.ascontiguousarray(allocated)
+        # 8 x n: the mixer's rows (roll, pitch, yaw, thrust), then the allocated control's
+        self.rows = np.ascontiguousarray(np.vstack((mix.T, allocated)))
         # full rank: whatever fits in [0, 1] is allocated exactly (nothing to report)
         self.exact = bool(self.n) and bool(np.allclose(allocated @ mix, np.eye(4), atol=1e-9))
         self.u = np.zeros(self.n)             # the last allocation
@@ -122,8 +123,8 @@ class ControlAllocator:
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> list[float]:
         """Normalised rotor thrusts in [0, 1] (fraction of each rotor's maximum thrust)."""
         self.refresh()
-        self.saturated = allocate_rotors(self.mix_rows, self.allocated_rows, self.exact, roll,
-                                         pitch, yaw, thrust, self.u, self.unallocated, self.sat)
+        self.saturated = allocate_rotors(self.rows, self.exact, roll, pitch, yaw, thrust, self.u,
+                                         self.status)
         return self.u.tolist()
 
     def wrench(self, u) -> np.ndarray:
@@ -167,28 +168,28 @@ def _desaturate(u, rows, d, lo, hi):
                 u[i] += 0.5 * k * rows[d, i]
 
 
-@kernel("void(float64[:, ::1], float64, float64, float64, float64, float64[::1], float64[::1], "
-        "float64[::1])")
-def _status(allocated, roll, pitch, yaw, thrust, u, un, sat):
+@kernel("void(float64[:, ::1], float64, float64, float64, float64, float64[::1], float64[::1])")
+def _status(rows, roll, pitch, yaw, thrust, u, status):
     """PX4 control_allocator_status: unallocated = setpoint - B u; a torque axis counts as
     saturated (in the sign of what is missing) unless the whole torque was achieved."""
     setpoint = (roll, pitch, yaw, thrust)
+    un = status                               # unallocated 0:4, saturation 4:10
     for j in range(4):
         x = setpoint[j]
         for i in range(u.shape[0]):
-            x -= allocated[j, i] * u[i]
+            x -= rows[4 + j, i] * u[i]
         un[j] = x
     achieved = un[0] * un[0] + un[1] * un[1] + un[2] * un[2] < 1e-6
     for j in range(3):
-        sat[j] = 1.0 if not achieved and un[j] > 1e-7 else 0.0
-        sat[3 + j] = 1.0 if not achieved and un[j] < -1e-7 else 0.0
+        status[4 + j] = 1.0 if not achieved and un[j] > 1e-7 else 0.0
+        status[7 + j] = 1.0 if not achieved and un[j] < -1e-7 else 0.0
 
 
-@kernel("boolean(float64[:, ::1], float64[:, ::1], boolean, float64, float64, float64, float64, "
-        "float64[::1], float64[::1], float64[::1])")
-def allocate_rotors(rows, allocated, exact, roll, pitch, yaw, thrust, u, un, sat):
-    """Rotor thrusts into u (mixer rows roll, pitch, yaw, thrust); unallocated control and
-    saturation into un / sat. Returns whether a rotor was clipped."""
+@kernel("boolean(float64[:, ::1], boolean, float64, float64, float64, float64, float64[::1], "
+        "float64[::1])")
+def allocate_rotors(rows, exact, roll, pitch, yaw, thrust, u, status):
+    """Rotor thrusts into u (rows: ControlAllocator.rows); unallocated control and saturation
+    into status (ControlAllocator.status). Returns whether a rotor was clipped."""
     n = u.shape[0]
     for i in range(n):
         u[i] = rows[0, i] * roll + rows[1, i] * pitch + rows[3, i] * thrust + rows[2, i] * yaw
@@ -198,12 +199,10 @@ def allocate_rotors(rows, allocated, exact, roll, pitch, yaw, thrust, u, un, sat
         hi = u[i] if u[i] > hi else hi
     if lo >= 0.0 and hi <= 1.0:               # the common case: nothing saturates
         if not exact:
-            _status(allocated, roll, pitch, yaw, thrust, u, un, sat)
+            _status(rows, roll, pitch, yaw, thrust, u, status)
         else:
-            for j in range(6):
-                sat[j] = 0.0
-            for j in range(4):
-                un[j] = 0.0
+            for j in range(10):
+                status[j] = 0.0
         return False
     for i in range(n):
         u[i] = rows[0, i] * roll + rows[1, i] * pitch + rows[3, i] * thrust
@@ -220,5 +219,5 @@ def allocate_rotors(rows, allocated, exact, roll, pitch, yaw, thrust, u, un, sat
         elif u[i] > 1.0:
             u[i] = 1.0
             saturated = True
-    _status(allocated, roll, pitch, yaw, thrust, u, un, sat)
+    _status(rows, roll, pitch, yaw, thrust, u, status)
     return saturated

@@ -23,23 +23,26 @@ _GAINS = tuple((f"MC_{a}RATE_K", f"MC_{a}RATE_P", f"MC_{a}RATE_I", f"MC_{a}RATE_
 _I_SHRINK = 1.0 / math.radians(400.0)          # PX4: I factor 1 - (error / 400 deg/s)^2
 
 
-@kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1], float64[::1], float64[::1], float64, float64, float64, boolean, float64, "
-        "float64[::1])")
-def rate_pid(gains, coef, delay, integral, rate_dot, prev, sat, rates_sp, r0, r1, r2, landed,
-             dt, out):
-    """One rate-control step on the body rates (r0, r1, r2): torque into `out`; integral,
-    rate_dot, the D filters' delay and prev (last rates, prev[3] = 1 once set) updated;
-    sat[0:3] / sat[3:6] the allocator's positive / negative saturation per axis."""
+# rows of RateController.mem after the three gain rows (one per axis, as _GAINS): D filter
+# coefficients and delay lines (mathlib.lpf2p_apply), integral (0:3) and rate_dot (3:6), last
+# rates (+ whether there are any), the allocator's saturation (positive 0:3, negative 3:6,
+# 0/1), the torque output
+ROW_COEF, ROW_DELAY, ROW_STATE, ROW_PREV, ROW_SAT, ROW_TORQUE = range(3, 9)
+
+
+@kernel("void(float64[:, ::1], float64[::1], float64, float64, float64, boolean, float64)")
+def rate_pid(mem, rates_sp, r0, r1, r2, landed, dt):
+    """One rate-control step on the body rates (r0, r1, r2), on and into the rows of `mem`."""
     rates = (r0, r1, r2)
+    coef, delay, state, prev, sat = mem[ROW_COEF], mem[ROW_DELAY], mem[ROW_STATE], mem[ROW_PREV], mem[ROW_SAT]
     for i in range(3):
-        k = gains[i, 0]
+        k = mem[i, 0]
         rate = rates[i]
         if prev[3] != 0.0:                  # angular acceleration: filtered gyro derivative
-            rate_dot[i] = lpf2p_apply(coef, delay, i, (rate - prev[i]) / dt)
+            state[3 + i] = lpf2p_apply(coef, delay, i, (rate - prev[i]) / dt)
         err = rates_sp[i] - rate
-        out[i] = k * (gains[i, 1] * err - gains[i, 3] * rate_dot[i]) + integral[i] + \
-            gains[i, 4] * rates_sp[i]
+        mem[ROW_TORQUE, i] = k * (mem[i, 1] * err - mem[i, 3] * state[3 + i]) + state[i] + \
+            mem[i, 4] * rates_sp[i]
         if not landed:
             e = err
             if sat[i] != 0.0 and e > 0.0:
@@ -48,10 +51,10 @@ def rate_pid(gains, coef, delay, integral, rate_dot, prev, sat, rates_sp, r0, r1
                 e = 0.0
             f = e * _I_SHRINK
             f = 1.0 - f * f
-            x = integral[i] + (f if f > 0.0 else 0.0) * k * gains[i, 2] * e * dt
-            lim = gains[i, 5]
+            x = state[i] + (f if f > 0.0 else 0.0) * k * mem[i, 2] * e * dt
+            lim = mem[i, 5]
             if math.isfinite(x):
-                integral[i] = -lim if x < -lim else lim if x > lim else x
+                state[i] = -lim if x < -lim else lim if x > lim else x
     prev[0] = r0
     prev[1] = r1
     prev[2] = r2
@@ -64,18 +67,19 @@ class RateController:
     def __init__(self, params: Params, dt: float):
         self.params = params
         self.dt = dt
-        self.gains = np.zeros((3, 6))
+        self.mem = np.zeros((9, 6))         # everything a step reads and writes (see ROW_COEF ...)
+        m = self.mem
+        self.gains = m[:3]
+        self.dgyro_coef, self.dgyro_delay, self._prev, self.sat = m[ROW_COEF], m[ROW_DELAY], \
+            m[ROW_PREV, :4], m[ROW_SAT]
+        self.integral, self.rate_dot = m[ROW_STATE, :3], m[ROW_STATE, 3:]
+        self.torque = m[ROW_TORQUE, :3]        # the last output
         self._cutoff = None
         self._params_version = None
-        self.torque = np.zeros(3)           # the last output
-        self.sat = np.zeros(6)              # positive (0:3) / negative (3:6) saturation, 0/1
         self.reset()
 
     def reset(self) -> None:
-        self.integral = np.zeros(3)
-        self.rate_dot = np.zeros(3)
-        self.sat[:] = 0.0
-        self._prev = np.zeros(4)            # last rates, [3] = 1 once there is one
+        self.mem[ROW_DELAY:ROW_SAT + 1] = 0.0     # integral, rate_dot, last rates, saturation
         self._filters()
 
     @property
@@ -88,8 +92,8 @@ class RateController:
 
     def _filters(self) -> None:
         self._cutoff = self.params["IMU_DGYRO_CUTOFF"]
-        self.dgyro_coef = lpf2p_coefficients(1.0 / self.dt, self._cutoff)
-        self.dgyro_delay = np.zeros(6)      # three filters, (d1, d2) each
+        self.dgyro_coef[:] = lpf2p_coefficients(1.0 / self.dt, self._cutoff)
+        self.dgyro_delay[:] = 0.0           # three filters, (d1, d2) each
 
     def refresh(self) -> None:
         """Re-read the gains after a parameter change; a new D cutoff restarts the filters."""
@@ -110,7 +114,6 @@ class RateController:
 
     def update(self, rates_sp, rates, landed: bool) -> np.ndarray:
         self.refresh()
-        rate_pid(self.gains, self.dgyro_coef, self.dgyro_delay, self.integral, self.rate_dot,
-                 self._prev, self.sat, np.asarray(rates_sp, dtype=float), rates[0], rates[1],
-                 rates[2], bool(landed), self.dt, self.torque)
+        rate_pid(self.mem, np.asarray(rates_sp, dtype=float), rates[0], rates[1], rates[2],
+                 bool(landed), self.dt)
         return self.torque
