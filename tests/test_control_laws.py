@@ -107,7 +107,7 @@ def _pc():
 def test_setpoints_go_straight_to_the_p_and_pid():
     pc = _pc()
     q, t, _ = pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                        0.0, landed=False)
+                        landed=False)
     assert pc.vel_sp_total[0] == pytest.approx(0.95)              # MPC_XY_P * 1 m, unslewed
     assert pc.acc_sp[0] == pytest.approx(1.8 * 0.95)               # MPC_XY_VEL_P_ACC * err
 
@@ -117,7 +117,7 @@ def test_horizontal_tracking_anti_windup_under_tilt_saturation():
     # to 45 deg: thrust (0.5, 0, -0.5) produces 0.5 g / 0.5 = 9.80665 m/s^2. The integrator
     # sees 12 - 2 / 1.8 * (21.6 - 9.80665) = -1.10372 m/s instead of +12.
     pc = _pc()
-    pc.update(Setpoint(position=(100.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    pc.update(Setpoint(position=(100.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
     assert pc.thr_sp == pytest.approx([0.5, 0.0, -0.5], abs=1e-9)
     err = 12.0 - 2.0 / 1.8 * (21.6 - G_M_S2)
     assert pc.vel_int[0] == pytest.approx(err * 0.4 * 0.008, rel=1e-9)
@@ -128,13 +128,13 @@ def test_vertical_integrator_stops_on_thrust_saturation():
     # 100 m up: v_sp -3 m/s, acc_sp -12 m/s^2 -> thrust 1.112 > MPC_THR_MAX: err_z zeroed
     pc = _pc()
     _, t, _ = pc.update(Setpoint(position=(0.0, 0.0, -100.0)), (0.0, 0.0, 0.0),
-                        (0.0, 0.0, 0.0), 0.0, False)
+                        (0.0, 0.0, 0.0), False)
     assert t == pytest.approx(1.0) and pc.vel_int[2] == 0.0
     # and at the bottom: climbing at 3 m/s with a setpoint 100 m down, err_z 4.5 m/s asks
     # 18 * 0.5 / g - 0.5 = +0.418 (down): held at MPC_THR_MIN 0.12 and err_z > 0 zeroed
     pc = _pc()
     _, t, _ = pc.update(Setpoint(position=(0.0, 0.0, 100.0)), (0.0, 0.0, 0.0),
-                        (0.0, 0.0, -3.0), 0.0, False)
+                        (0.0, 0.0, -3.0), False)
     assert t == pytest.approx(0.12) and pc.vel_int[2] == 0.0
 
 
@@ -144,7 +144,7 @@ def test_xy_margin_keeps_horizontal_thrust_in_a_saturated_climb():
     # MPC_THR_XY_MARG 0.3 horizontal: thrust (0.3, 0, -0.953939), collective 1.0
     pc = _pc()
     _, t, _ = pc.update(Setpoint(position=(2.0, 0.0, -100.0)), (0.0, 0.0, 0.0),
-                        (0.0, 0.0, 0.0), 0.0, False)
+                        (0.0, 0.0, 0.0), False)
     assert pc.thr_sp == pytest.approx([0.3, 0.0, -0.953939], abs=1e-6)
     assert t == pytest.approx(1.0, abs=1e-9)
 
@@ -152,7 +152,7 @@ def test_xy_margin_keeps_horizontal_thrust_in_a_saturated_climb():
 def test_hover_thrust_change_keeps_the_thrust_output():
     # PX4 updateHoverThrust: the vertical integrator absorbs the change, T' = T
     pc = _pc()
-    pc.update(Setpoint(position=(0.0, 0.0, -1.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    pc.update(Setpoint(position=(0.0, 0.0, -1.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
     a, vi = pc.acc_sp[2], pc.vel_int[2]
     pc.update_hover_thrust(0.7)
     d = pc.vel_int[2] - vi
@@ -217,8 +217,8 @@ def test_a_gain_set_in_flight_reaches_the_cached_gains():
     out = rc.update([1.0, 0.0, 0.0], (0.0, 0.0, 0.0), landed=True)
     assert out[0] == pytest.approx(0.3, abs=1e-12)
     pc = PositionController(p, 0.008)
-    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
     assert pc.vel_sp_total[0] == pytest.approx(0.95)
     p.set("MPC_XY_P", 0.5)
-    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, False)
+    pc.update(Setpoint(position=(1.0, 0.0, 0.0)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
     assert pc.vel_sp_total[0] == pytest.approx(0.5)

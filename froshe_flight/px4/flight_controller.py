@@ -203,7 +203,7 @@ class FlightController:
             self._hover_thrust_estimate(landed)
             if att is None:
                 self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
-                    self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
+                    self.setpoint, ekf.p, ekf.v, landed)
             else:
                 self.position_control.reset()
                 self.q_sp = att.q if att.q is not None else ekf.q

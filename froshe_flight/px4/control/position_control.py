@@ -95,7 +95,7 @@ class PositionController:
         does not jump (PX4 PositionControl::updateHoverThrust)."""
         hover_thrust_update(self.state, self.scalars, hover)
 
-    def update(self, sp: Setpoint, pos, vel, yaw: float, landed: bool):
+    def update(self, sp: Setpoint, pos, vel, landed: bool):
         """Returns (q_sp, collective thrust in [0, 1], yaw-rate feed-forward)."""
         self.refresh()
         p, v, a = sp.position, sp.velocity, sp.acceleration
