@@ -255,9 +255,10 @@ class FlightController:
         w, x, y, z = ekf.q
         f, ba, v = self._accel_mean, ekf.ba, ekf.v
         hte.refresh()
-        valid = _hover_thrust_tick(hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1],
-                           ba[2], self.thrust_sp, self.allocator.unallocated[3], v[0], v[1],
-                           v[2], self._ekf_dt, self.clock.time_us * 1e-6)
+        valid = _hover_thrust_tick(
+            hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1], ba[2],
+            self.thrust_sp, self.allocator.unallocated[3], v[0], v[1], v[2], self._ekf_dt,
+            self.clock.time_us * 1e-6)
         if valid and self.params["MPC_USE_HTE"]:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 

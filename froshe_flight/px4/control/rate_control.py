@@ -34,7 +34,8 @@ ROW_COEF, ROW_DELAY, ROW_STATE, ROW_PREV, ROW_SAT, ROW_TORQUE = range(3, 9)
 def rate_pid(mem, rates_sp, r0, r1, r2, landed, dt):
     """One rate-control step on the body rates (r0, r1, r2), on and into the rows of `mem`."""
     rates = (r0, r1, r2)
-    coef, delay, state, prev, sat = mem[ROW_COEF], mem[ROW_DELAY], mem[ROW_STATE], mem[ROW_PREV], mem[ROW_SAT]
+    coef, delay, state = mem[ROW_COEF], mem[ROW_DELAY], mem[ROW_STATE]
+    prev, sat = mem[ROW_PREV], mem[ROW_SAT]
     for i in range(3):
         k = mem[i, 0]
         rate = rates[i]
