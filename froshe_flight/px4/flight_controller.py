@@ -14,7 +14,8 @@ from froshe_flight.clock import SimClock
 from froshe_flight.frames import G_M_S2
 from froshe_flight.jit import kernel
 from froshe_flight.px4.control.attitude_control import AttitudeController
-from froshe_flight.px4.control.control_allocation import ControlAllocator, allocate_rotors
+from froshe_flight.px4.control.control_allocation import (MAX_ROTORS, ControlAllocator,
+                                                         allocate_rotors)
 from froshe_flight.px4.control.mathlib import hypot
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.failure_injector import FailureInjector
@@ -23,6 +24,9 @@ from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
 from froshe_flight.px4.control.rate_control import ROW_SAT, ROW_TORQUE, RateController, rate_pid
 from froshe_flight.px4.topics import AttitudeTarget, BaroSample, GpsFix, SensorBus, Setpoint
+
+
+_ESC_RANGE = tuple((f"SIM_GZ_EC_MIN{i + 1}", f"SIM_GZ_EC_MAX{i + 1}") for i in range(MAX_ROTORS))
 
 
 @dataclass(frozen=True)
@@ -144,8 +148,11 @@ class FlightController:
         omega = SIM_GZ_EC_MIN + (MAX - MIN) u: the simulated pack's load (the mixer's own
         thrust model is linear in u, the rotor's is not)."""
         p, out = self.params, []
-        for i, u in enumerate(self.motor_commands):
-            lo, hi = p[f"SIM_GZ_EC_MIN{i + 1}"], p[f"SIM_GZ_EC_MAX{i + 1}"]
+        commands = self.motor_commands
+        if type(commands) is np.ndarray:
+            commands = commands.tolist()          # plain floats: faster to iterate
+        for u, (k_min, k_max) in zip(commands, _ESC_RANGE):
+            lo, hi = p[k_min], p[k_max]
             w = 0.0 if u != u or hi <= 0 else (lo + (hi - lo) * u) / hi
             out.append(w * w)
         return out
