@@ -8,17 +8,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from froshe_flight.clock import SimClock
 from froshe_flight.frames import G_M_S2
+from froshe_flight.jit import kernel
 from froshe_flight.px4.control.attitude_control import AttitudeController
-from froshe_flight.px4.control.control_allocation import ControlAllocator
+from froshe_flight.px4.control.control_allocation import (MAX_ROTORS, ControlAllocator,
+                                                         allocate_rotors)
+from froshe_flight.px4.control.mathlib import hypot
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.failure_injector import FailureInjector
-from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator
+from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator, hte_update
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
-from froshe_flight.px4.control.rate_control import RateController
+from froshe_flight.px4.control.rate_control import ROW_SAT, ROW_TORQUE, RateController, rate_pid
 from froshe_flight.px4.topics import AttitudeTarget, BaroSample, GpsFix, SensorBus, Setpoint
+
+
+_ESC_RANGE = tuple((f"SIM_GZ_EC_MIN{i + 1}", f"SIM_GZ_EC_MAX{i + 1}") for i in range(MAX_ROTORS))
 
 
 @dataclass(frozen=True)
@@ -68,10 +76,13 @@ class FlightController:
         self.accel = (0.0, 0.0, 0.0)
         self.q_sp = (1.0, 0.0, 0.0, 0.0)
         self.thrust_sp = 0.0
-        self.rates_sp = [0.0, 0.0, 0.0]
-        self.torque_sp = [0.0, 0.0, 0.0]
+        self.rates_sp = np.zeros(3)                     # written in place by attitude control
+        self.torque_sp = self.rate_control.torque
         self.yaw_rate_ff = 0.0
         self.rotor_thrust = [0.0] * self.allocator.n
+        self._params_version = self._failures_version = -1     # cached parameters: stale
+        self._thr_mdl_fac = 0.0
+        self._commands = np.zeros(self.allocator.n)        # the motor outputs the rate loop writes
         # actuator_motors: 0..1 per motor, NaN = stopped (the output's disarmed value)
         self.motor_commands = [math.nan] * self.allocator.n
         self.outputs_seq = 0                              # bumped on every new actuator command
@@ -137,8 +148,11 @@ class FlightController:
         omega = SIM_GZ_EC_MIN + (MAX - MIN) u: the simulated pack's load (the mixer's own
         thrust model is linear in u, the rotor's is not)."""
         p, out = self.params, []
-        for i, u in enumerate(self.motor_commands):
-            lo, hi = p[f"SIM_GZ_EC_MIN{i + 1}"], p[f"SIM_GZ_EC_MAX{i + 1}"]
+        commands = self.motor_commands
+        if type(commands) is np.ndarray:
+            commands = commands.tolist()          # plain floats: faster to iterate
+        for u, (k_min, k_max) in zip(commands, _ESC_RANGE):
+            lo, hi = p[k_min], p[k_max]
             w = 0.0 if u != u or hi <= 0 else (lo + (hi - lo) * u) / hi
             out.append(w * w)
         return out
@@ -196,7 +210,7 @@ class FlightController:
             self._hover_thrust_estimate(landed)
             if att is None:
                 self.q_sp, self.thrust_sp, self.yaw_rate_ff = self.position_control.update(
-                    self.setpoint, ekf.p, ekf.v, ekf.euler[2], landed)
+                    self.setpoint, ekf.p, ekf.v, landed)
             else:
                 self.position_control.reset()
                 self.q_sp = att.q if att.q is not None else ekf.q
@@ -205,20 +219,33 @@ class FlightController:
             landed = self.is_landed
         if tick % r.attitude_control == 0:
             if att is not None and att.q is None:
-                self.rates_sp = list(att.body_rates)
+                self.rates_sp[:] = att.body_rates
             else:
-                self.rates_sp = self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff)
+                self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff, self.rates_sp)
         if tick % r.rate_control == 0:
-            bg = ekf.bg
-            g = self.gyro
-            alloc = self.allocator
-            self.rate_control.set_saturation(alloc.saturation_positive, alloc.saturation_negative)
-            self.torque_sp = self.rate_control.update(
-                self.rates_sp, (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]), landed)
-            t = self.torque_sp
-            self.rotor_thrust = alloc.allocate(t[0], t[1], t[2], self.thrust_sp)
-            fac = self.params["THR_MDL_FAC"]
-            self._publish([thrust_to_command(u, fac) for u in self.rotor_thrust])
+            self._rate_control(landed)
+
+    def _rate_control(self, landed: bool) -> None:
+        """Rate control, allocation and the motor outputs, on cached parameters (re-read
+        after a parameter change, as PX4's modules do on parameter_update)."""
+        rc, alloc = self.rate_control, self.allocator
+        if self.params.version != self._params_version or \
+                self.failures.version != self._failures_version:
+            self._params_version = self.params.version
+            self._failures_version = self.failures.version
+            rc.refresh()
+            alloc.refresh()
+            self._thr_mdl_fac = self.params["THR_MDL_FAC"]
+            if self._commands.shape[0] != alloc.n:
+                self._commands = np.zeros(alloc.n)
+        g, bg = self.gyro, self.ekf.bg
+        alloc.saturated = _rate_tick(
+            rc.mem, self.rates_sp, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt,
+            alloc.rows, alloc.exact, alloc.status, alloc.u, self.thrust_sp, self._thr_mdl_fac,
+            self._commands)
+        self.torque_sp = rc.torque
+        self.rotor_thrust = alloc.u
+        self._publish(self._commands)
 
     def _hover_thrust_estimate(self, landed: bool) -> None:
         """mc_hover_thrust_estimator on this estimator output: armed and in the air (1 m above
@@ -233,17 +260,17 @@ class FlightController:
             hte.invalidate()
             return
         w, x, y, z = ekf.q
-        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-        f, ba = self._accel_mean, ekf.ba
-        acc_down = r20 * (f[0] - ba[0]) + r21 * (f[1] - ba[1]) + r22 * (f[2] - ba[2]) + G_M_S2
-        thrust_up = (self.thrust_sp - self.allocator.unallocated[3]) * r22
-        v = ekf.v
-        hte.update(self._ekf_dt, -acc_down, thrust_up, math.hypot(v[0], v[1]), v[2],
-                   self.clock.time_us * 1e-6)
-        if hte.valid and self.params["MPC_USE_HTE"]:
+        f, ba, v = self._accel_mean, ekf.ba, ekf.v
+        hte.refresh()
+        valid = _hover_thrust_tick(
+            hte.state, hte.gains, w, x, y, z, f[0], f[1], f[2], ba[0], ba[1], ba[2],
+            self.thrust_sp, self.allocator.unallocated[3], v[0], v[1], v[2], self._ekf_dt,
+            self.clock.time_us * 1e-6)
+        if valid and self.params["MPC_USE_HTE"]:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 
 
+@kernel("float64(float64, float64)")
 def thrust_to_command(thrust: float, fac: float) -> float:
     """Invert PX4's thrust model rel_thrust = fac * u^2 + (1 - fac) * u (FunctionMotors)."""
     if thrust <= 0.0:
@@ -252,3 +279,35 @@ def thrust_to_command(thrust: float, fac: float) -> float:
         return thrust
     b = 1.0 - fac
     return -b / (2.0 * fac) + math.sqrt(b * b / (4.0 * fac * fac) + thrust / fac)
+
+
+@kernel("boolean(float64[:, ::1], float64[::1], float64, float64, float64, float64, float64, "
+        "float64, boolean, float64, float64[:, ::1], boolean, float64[::1], float64[::1], float64, "
+        "float64, float64[::1])")
+def _rate_tick(rc_mem, rates_sp, g0, g1, g2, b0, b1, b2, landed, dt, rows, exact, status, u,
+               thrust_sp, fac, commands):
+    """The 250 Hz path in one call: the allocator's last saturation to the rate controller,
+    rate PID on the bias-corrected gyro, allocation with desaturation, thrust model inverse.
+    Returns whether a rotor was clipped."""
+    for j in range(6):
+        rc_mem[ROW_SAT, j] = status[4 + j]
+    rate_pid(rc_mem, rates_sp, g0 - b0, g1 - b1, g2 - b2, landed, dt)
+    saturated = allocate_rotors(rows, exact, rc_mem[ROW_TORQUE, 0], rc_mem[ROW_TORQUE, 1],
+                                rc_mem[ROW_TORQUE, 2], thrust_sp, u, status)
+    for i in range(u.shape[0]):
+        commands[i] = thrust_to_command(u[i], fac)
+    return saturated
+
+
+@kernel("boolean(float64[::1], float64[::1], float64, float64, float64, float64, float64, "
+        "float64, float64, float64, float64, float64, float64, float64, float64, float64, "
+        "float64, float64, float64)")
+def _hover_thrust_tick(state, gains, w, x, y, z, f0, f1, f2, ba0, ba1, ba2, thrust_sp,
+                       unallocated_thrust, v0, v1, v2, dt, time_s):
+    """The hover thrust estimator's inputs from the estimate (attitude q, mean specific force
+    f minus the accelerometer bias, velocity) and the allocated thrust, then its step.
+    Returns whether the estimate is valid."""
+    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    acc_down = r20 * (f0 - ba0) + r21 * (f1 - ba1) + r22 * (f2 - ba2) + G_M_S2
+    thrust_up = (thrust_sp - unallocated_thrust) * r22
+    return hte_update(state, gains, dt, -acc_down, thrust_up, hypot(v0, v1), v2, time_s)
