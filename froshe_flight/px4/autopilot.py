@@ -59,6 +59,7 @@ class Autopilot:
         self.rejected = Counter()
         self.stream_errors = Counter()                 # message id -> times it could not be sent
         self._reported_rejects = 0
+        self._rejects_total = 0                        # as of the last read of the links
         self._last_reject_report = -math.inf
         self._cmd_div = fc.rates.position_control
         self._mav_div = self.clock.divider(mavlink_rate_hz, "mavlink rate")
@@ -116,6 +117,7 @@ class Autopilot:
             for link in self.links:
                 for msg in link.receive():
                     self._dispatch(link, msg)
+            self._rejects_total = self._count_rejects()
             self.commander.update()
             self._offboard_attitude()
             self.missions.tick(self.clock.time_s, self.speed_factor)
@@ -173,7 +175,17 @@ class Autopilot:
             name = M.mavlink_map[mid].msgname if mid in M.mavlink_map else str(mid)
             self.commander.say(WARNING, f"{name} not sent: {type(exc).__name__}")
 
+    def _count_rejects(self) -> int:
+        total = sum(self.rejected.values()) if self.rejected else 0
+        for link in self.links:
+            total += link.rx_bad
+        return total
+
     def _report_rejects(self) -> None:
+        """Counters change only where the links are read (`update`): nothing new since the
+        last report, nothing to check."""
+        if self._rejects_total <= self._reported_rejects:
+            return
         now = self.clock.time_s
         if now - self._last_reject_report < 5.0:
             return                                     # at most one report per 5 s

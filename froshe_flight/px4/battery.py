@@ -41,7 +41,9 @@ class Battery:
         return self.cell_voltage_v * self.params["BAT1_N_CELLS"]
 
     def update(self, rotor_thrust_fractions, dt_s: float) -> None:
-        power_w = sum(self.ROTOR_FULL_W * max(0.0, u) ** 1.5 for u in rotor_thrust_fractions)
+        power_w = 0
+        for u in rotor_thrust_fractions:               # (a NaN output draws nothing)
+            power_w += self.ROTOR_FULL_W * (u if u > 0.0 else 0.0) ** 1.5
         pack_v = max(self.params["BAT1_N_CELLS"] * self.params["BAT1_V_EMPTY"], 1.0)
         self.current_a = self.IDLE_A + power_w / pack_v
         self.consumed_mah += self.current_a * dt_s / 3.6

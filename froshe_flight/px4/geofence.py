@@ -4,14 +4,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import shapely
+import numpy as np
 from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.frames import GeoOrigin
+from froshe_flight.jit import kernel
 
 
 class FenceError(ValueError):
     """An uploaded fence is malformed or would exclude home."""
+
+
+@kernel("boolean(float64[::1], float64[::1], float64, float64)")
+def inside_polygon(north: np.ndarray, east: np.ndarray, n: float, e: float) -> bool:
+    """PX4's Geofence::insidePolygon (W. R. Franklin's PNPOLY crossing-number test) on the
+    vertices (north, east): an edge is crossed where it spans the point's east and passes
+    north of it or through it."""
+    inside = False
+    j = north.size - 1
+    for i in range(north.size):
+        if (east[i] >= e) != (east[j] >= e) and \
+                n <= (north[j] - north[i]) * (e - east[i]) / (east[j] - east[i]) + north[i]:
+            inside = not inside
+        j = i
+    return inside
 
 
 @dataclass
@@ -20,14 +36,14 @@ class FenceShape:
     polygon_ned: list[tuple[float, float]] | None = None   # (north, east) vertices
     center_ned: tuple[float, float] | None = None
     radius_m: float = 0.0
-    _polygon: shapely.Polygon | None = field(default=None, repr=False)
+    _vertices: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def contains(self, n: float, e: float) -> bool:
         if self.polygon_ned is not None:
-            if self._polygon is None:
-                self._polygon = shapely.Polygon(self.polygon_ned)
-                shapely.prepare(self._polygon)
-            return bool(shapely.contains_xy(self._polygon, n, e))
+            if self._vertices is None:
+                ne = np.array(self.polygon_ned, dtype=float).reshape(-1, 2)
+                self._vertices = (np.ascontiguousarray(ne[:, 0]), np.ascontiguousarray(ne[:, 1]))
+            return inside_polygon(*self._vertices, n, e)
         return math.hypot(n - self.center_ned[0], e - self.center_ned[1]) <= self.radius_m
 
     def allows(self, n: float, e: float) -> bool:
