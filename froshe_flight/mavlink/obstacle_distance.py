@@ -65,7 +65,7 @@ def beam_geometry(angles_body: np.ndarray, roll: float, pitch: float, yaw: float
 
     The tilt's azimuth shift is taken as an offset to a (atan2 of the cross and dot products),
     so a level body gives back yaw + a and c = 1 exactly: level ranges do not change."""
-    ca, sa = np.cos(angles_body), np.sin(angles_body)
+    ca, sa = _body_trig(angles_body)
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
     tx = cp * ca + sp * sr * sa                    # Ry(pitch) Rx(roll) (ca, sa, 0)
     ty = cr * sa
@@ -74,3 +74,18 @@ def beam_geometry(angles_body: np.ndarray, roll: float, pitch: float, yaw: float
     rel = angles_body + shift
     psi = yaw + rel
     return Beams(rel, np.cos(psi), np.sin(psi), np.sqrt(1.0 - np.minimum(tz * tz, 1.0)), -tz)
+
+
+_TRIG: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _body_trig(angles_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of a scan's body angles, which a LiDAR keeps from scan to scan: computed
+    once per set of angles (read only: a caller must not write into them)."""
+    key = (angles_body.dtype.str, angles_body.tobytes())
+    trig = _TRIG.get(key)
+    if trig is None:
+        if len(_TRIG) >= 16:
+            _TRIG.clear()
+        trig = _TRIG[key] = (np.cos(angles_body), np.sin(angles_body))
+    return trig
