@@ -8,6 +8,7 @@ software. Several vehicles share one SimClock and step in lockstep (`Simulation`
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -39,7 +40,7 @@ class _WorldSensors:
         v = vehicle
         self.v = v
         self.failures = v.fc.failures
-        self.imu = lambda: v.imu.sample(v.dyn)
+        self.imu = functools.partial(v.imu.sample, v.dyn)
         self._last: dict[int, object] = {}
 
     def _failed(self, unit: int, take):
@@ -112,6 +113,7 @@ class Vehicle:
         self._esc_table = np.zeros((self._motors, 3))     # MIN, MAX, DIS per output
         self._esc_out = np.zeros(self._motors)
         self._esc_version = None
+        self._gps_version = None
 
     @property
     def params(self) -> Params:
@@ -125,19 +127,23 @@ class Vehicle:
     def step(self) -> None:
         """Advance physics one tick, run the flight software on the new samples and hand its
         actuator commands to the rotors."""
-        fc = self.fc
-        self._apply_outputs()                  # e.g. a disarm commanded since the last tick
-        self.gps.enabled = not fc.params["SIM_GPS_BLOCK"]      # PX4 SITL's simulated outage
-        self.dyn.step()
-        self.gps.measure(self.dyn, self.clock.time_us)
+        fc, dyn = self.fc, self.dyn
+        if fc.outputs_seq != self._outputs_seq:
+            self._apply_outputs()              # e.g. a disarm commanded since the last tick
+        p = fc.params
+        if p.version != self._gps_version:
+            self._gps_version = p.version
+            self.gps.enabled = not p["SIM_GPS_BLOCK"]      # PX4 SITL's simulated outage
+        dyn.step()
+        self.gps.measure(dyn, self.clock.tick * self.clock.dt_us)
         fc.step(self._sensors)
-        self._apply_outputs()
+        if fc.outputs_seq != self._outputs_seq:
+            self._apply_outputs()
 
     def _apply_outputs(self) -> None:
         fc = self.fc
-        if fc.outputs_seq != self._outputs_seq:
-            self._outputs_seq = fc.outputs_seq
-            self.dyn.set_motor_commands(self._motor_commands(fc.motor_commands))
+        self._outputs_seq = fc.outputs_seq
+        self.dyn.set_motor_commands(self._motor_commands(fc.motor_commands))
 
     def _motor_commands(self, commands) -> list[float]:
         """PX4's gz bridge ESC outputs: actuator_motors u in [0, 1] becomes the rotor speed

@@ -71,9 +71,10 @@ class FlightController:
         self.last_gps: GpsFix | None = None
         self.last_baro: BaroSample | None = None
         self.last_mag = (0.0, 0.0, 0.0)
-        self.accel_vibration = [0.0, 0.0, 0.0]          # PX4 vehicle_imu's vibration metric
-        self.gyro = (0.0, 0.0, 0.0)
-        self.accel = (0.0, 0.0, 0.0)
+        # the IMU path's state, updated in place by _imu_tick: last gyro, last accel, PX4
+        # vehicle_imu's vibration metric, delta angle and velocity since the last propagate,
+        # then the interval handed to the last propagate
+        self._imu = np.zeros(_IMU_SIZE)
         self.q_sp = (1.0, 0.0, 0.0, 0.0)
         self.thrust_sp = 0.0
         self.rates_sp = np.zeros(3)                     # written in place by attitude control
@@ -93,8 +94,8 @@ class FlightController:
         self._ekf_dt = dt * r.ekf_propagate
         if r.ekf_propagate % r.imu:
             raise ValueError("rates_hz.ekf_propagate must divide rates_hz.imu")
-        self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]   # IMU deltas since propagate
         self._accel_mean = (0.0, 0.0, 0.0)        # specific force over the last propagate, FRD
+        self._schedule = _schedule(r)
 
     # --- commands ------------------------------------------------------------------------
     def arm(self) -> None:
@@ -132,6 +133,21 @@ class FlightController:
         self._publish(out)
 
     @property
+    def gyro(self) -> tuple[float, float, float]:
+        """The last IMU sample's rates, body FRD rad/s."""
+        return tuple(self._imu[_GYRO:_GYRO + 3].tolist())
+
+    @property
+    def accel(self) -> tuple[float, float, float]:
+        """The last IMU sample's specific force, body FRD m/s^2."""
+        return tuple(self._imu[_ACCEL:_ACCEL + 3].tolist())
+
+    @property
+    def accel_vibration(self) -> list[float]:
+        """PX4 vehicle_imu's vibration metric: the low-passed change of acceleration."""
+        return self._imu[_VIB:_VIB + 3].tolist()
+
+    @property
     def hover_thrust(self) -> float:
         """The hover thrust flown on: the estimator's once valid (MPC_USE_HTE), else
         MPC_THR_HOVER; the throttle curve of the manual modes centres on it too."""
@@ -165,35 +181,29 @@ class FlightController:
     def step(self, sensors: SensorBus) -> None:
         """Run the sensor, estimator and control tasks due at this tick."""
         tick = self.clock.tick
-        r, ekf = self.rates, self.ekf
-        time_us = self.clock.time_us
-        if tick % r.imu == 0:
-            a0 = self.accel
-            self.gyro, self.accel = g, a = sensors.imu()
-            vib = self.accel_vibration                # low-passed change of acceleration
-            vib[0] += 0.01 * (abs(a[0] - a0[0]) - vib[0])
-            vib[1] += 0.01 * (abs(a[1] - a0[1]) - vib[1])
-            vib[2] += 0.01 * (abs(a[2] - a0[2]) - vib[2])
-            dt, da, dv = self._imu_dt, self._dang, self._dvel
-            da[0] += g[0] * dt; da[1] += g[1] * dt; da[2] += g[2] * dt
-            dv[0] += a[0] * dt; dv[1] += a[1] * dt; dv[2] += a[2] * dt
-        if tick % r.ekf_propagate == 0:
+        imu, propagate, mag_due, predict, baro_due, gps_due, attitude, rate = \
+            self._schedule[tick % len(self._schedule)]
+        ekf = self.ekf
+        time_us = tick * self.clock.dt_us
+        if imu:
+            _imu_tick(sensors.imu(), self._imu, self._imu_dt, propagate)
+        if propagate:
+            d = self._imu[_INTERVAL:_INTERVAL + 6].tolist()
             if ekf.initialised:
-                ekf.propagate(self._dang, self._dvel, self._ekf_dt, time_us)
-            dv, k = self._dvel, 1.0 / self._ekf_dt
-            self._accel_mean = (dv[0] * k, dv[1] * k, dv[2] * k)
-            self._dang, self._dvel = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        mag = sensors.mag() if tick % r.mag == 0 else None
+                ekf.propagate(d[0:3], d[3:6], self._ekf_dt, time_us)
+            k = 1.0 / self._ekf_dt
+            self._accel_mean = (d[3] * k, d[4] * k, d[5] * k)
+        mag = sensors.mag() if mag_due else None
         if mag is not None:
             self.last_mag = mag
         if not ekf.initialised:
             if mag is not None and time_us >= 500_000:   # let the landing gear settle first
                 ekf.initialise(self.accel, mag)
             return
-        if tick % r.ekf_predict == 0:
+        if predict:
             ekf.predict_covariance()
-        baro = sensors.baro() if tick % r.baro == 0 else None
-        fix = sensors.gps(time_us) if tick % r.gps == 0 else None
+        baro = sensors.baro() if baro_due else None
+        fix = sensors.gps(time_us) if gps_due else None
         if fix is not None:
             self.last_gps = fix
         if baro is not None:
@@ -201,11 +211,11 @@ class FlightController:
         if mag is not None or baro is not None or fix is not None:
             ekf.fuse(fix, baro, mag)
         if not self.armed:
-            if self._motor_test and tick % r.rate_control == 0:
+            if self._motor_test and rate:
                 self._publish_motor_test()
             return
         att = self.attitude_target
-        if tick % r.ekf_propagate == 0:
+        if propagate:
             self.is_landed = landed = self.landed
             self._hover_thrust_estimate(landed)
             if att is None:
@@ -217,12 +227,12 @@ class FlightController:
                 self.thrust_sp, self.yaw_rate_ff = att.thrust, 0.0
         else:
             landed = self.is_landed
-        if tick % r.attitude_control == 0:
+        if attitude:
             if att is not None and att.q is None:
                 self.rates_sp[:] = att.body_rates
             else:
                 self.attitude_control.update(ekf.q, self.q_sp, self.yaw_rate_ff, self.rates_sp)
-        if tick % r.rate_control == 0:
+        if rate:
             self._rate_control(landed)
 
     def _rate_control(self, landed: bool) -> None:
@@ -238,9 +248,9 @@ class FlightController:
             self._thr_mdl_fac = self.params["THR_MDL_FAC"]
             if self._commands.shape[0] != alloc.n:
                 self._commands = np.zeros(alloc.n)
-        g, bg = self.gyro, self.ekf.bg
+        bg = self.ekf.bg
         alloc.saturated = _rate_tick(
-            rc.mem, self.rates_sp, g[0], g[1], g[2], bg[0], bg[1], bg[2], landed, rc.dt,
+            rc.mem, self.rates_sp, self._imu, bg[0], bg[1], bg[2], landed, rc.dt,
             alloc.rows, alloc.exact, alloc.status, alloc.u, self.thrust_sp, self._thr_mdl_fac,
             self._commands)
         self.torque_sp = rc.torque
@@ -270,6 +280,36 @@ class FlightController:
             self.position_control.update_hover_thrust(hte.hover_thrust)
 
 
+_GYRO, _ACCEL, _VIB, _DANG, _DVEL, _INTERVAL = 0, 3, 6, 9, 12, 15     # rows of the IMU state
+_IMU_SIZE = 21
+
+
+def _schedule(r: Rates) -> tuple[tuple[bool, ...], ...]:
+    """Which tasks fall due at each tick of one hyperperiod (the least common multiple of
+    the task dividers): (imu, ekf propagate, mag, ekf predict, baro, gps, attitude, rate)."""
+    dividers = (r.imu, r.ekf_propagate, r.mag, r.ekf_predict, r.baro, r.gps,
+                r.attitude_control, r.rate_control)
+    return tuple(tuple(t % d == 0 for d in dividers) for t in range(math.lcm(*dividers)))
+
+
+@kernel("void(float64[::1], float64[::1], float64, boolean)")
+def _imu_tick(sample, imu, dt, propagate):
+    """Take an IMU sample [gyro, accel]: the vibration metric (low-passed change of
+    acceleration), the deltas integrated; on a propagate tick the deltas become the
+    interval handed to the estimator and start again from zero."""
+    for j in range(3):
+        a = sample[3 + j]
+        imu[_VIB + j] += 0.01 * (abs(a - imu[_ACCEL + j]) - imu[_VIB + j])
+        imu[_GYRO + j] = sample[j]
+        imu[_ACCEL + j] = a
+        imu[_DANG + j] += sample[j] * dt
+        imu[_DVEL + j] += a * dt
+    if propagate:
+        for j in range(6):
+            imu[_INTERVAL + j] = imu[_DANG + j]
+            imu[_DANG + j] = 0.0
+
+
 @kernel("float64(float64, float64)")
 def thrust_to_command(thrust: float, fac: float) -> float:
     """Invert PX4's thrust model rel_thrust = fac * u^2 + (1 - fac) * u (FunctionMotors)."""
@@ -281,17 +321,18 @@ def thrust_to_command(thrust: float, fac: float) -> float:
     return -b / (2.0 * fac) + math.sqrt(b * b / (4.0 * fac * fac) + thrust / fac)
 
 
-@kernel("boolean(float64[:, ::1], float64[::1], float64, float64, float64, float64, float64, "
-        "float64, boolean, float64, float64[:, ::1], boolean, float64[::1], float64[::1], float64, "
+@kernel("boolean(float64[:, ::1], float64[::1], float64[::1], float64, float64, float64, "
+        "boolean, float64, float64[:, ::1], boolean, float64[::1], float64[::1], float64, "
         "float64, float64[::1])")
-def _rate_tick(rc_mem, rates_sp, g0, g1, g2, b0, b1, b2, landed, dt, rows, exact, status, u,
+def _rate_tick(rc_mem, rates_sp, imu, b0, b1, b2, landed, dt, rows, exact, status, u,
                thrust_sp, fac, commands):
     """The 250 Hz path in one call: the allocator's last saturation to the rate controller,
-    rate PID on the bias-corrected gyro, allocation with desaturation, thrust model inverse.
-    Returns whether a rotor was clipped."""
+    rate PID on the bias-corrected gyro (the IMU state's first row), allocation with
+    desaturation, thrust model inverse. Returns whether a rotor was clipped."""
     for j in range(6):
         rc_mem[ROW_SAT, j] = status[4 + j]
-    rate_pid(rc_mem, rates_sp, g0 - b0, g1 - b1, g2 - b2, landed, dt)
+    rate_pid(rc_mem, rates_sp, imu[_GYRO] - b0, imu[_GYRO + 1] - b1, imu[_GYRO + 2] - b2,
+             landed, dt)
     saturated = allocate_rotors(rows, exact, rc_mem[ROW_TORQUE, 0], rc_mem[ROW_TORQUE, 1],
                                 rc_mem[ROW_TORQUE, 2], thrust_sp, u, status)
     for i in range(u.shape[0]):

@@ -12,6 +12,7 @@ from collections import deque
 import numpy as np
 
 from froshe_flight.frames import quat_to_dcm, rotate_transposed
+from froshe_flight.jit import kernel
 from froshe_flight.px4.topics import BaroSample, GpsFix
 from froshe_flight.sim.dynamics import JSBSimDynamics
 from froshe_flight.sim.magnetic_field import WorldMagneticModel
@@ -24,34 +25,52 @@ class Imu:
 
     def __init__(self, cfg: dict, rate_hz: float, rng: np.random.Generator):
         self.rng = rng
-        self.gyro_sigma = cfg["gyro_noise_rad_s"]
-        self.accel_sigma = cfg["accel_noise_m_s2"]
         dt = 1.0 / rate_hz
-        self.gyro_walk = cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt)
-        self.accel_walk = cfg["accel_bias_walk_m_s3"] * math.sqrt(dt)
-        self.gyro_bias = rng.normal(0.0, cfg["gyro_bias_rad_s"], 3).tolist()   # plain floats
-        self.accel_bias = rng.normal(0.0, cfg["accel_bias_m_s2"], 3).tolist()
-        self._noise: list[list[float]] = []
+        # gyro bias, accel bias (walked in place), then the walk and noise scales
+        self._state = np.array(
+            rng.normal(0.0, cfg["gyro_bias_rad_s"], 3).tolist()
+            + rng.normal(0.0, cfg["accel_bias_m_s2"], 3).tolist()
+            + [cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt), cfg["accel_bias_walk_m_s3"] * math.sqrt(dt),
+               cfg["gyro_noise_rad_s"], cfg["accel_noise_m_s2"]])
+        self._noise = np.zeros((0, 12))
         self._i = 0
+        self._out = np.zeros(6)
 
-    def _refill(self) -> None:
-        self._noise = self.rng.standard_normal((_BLOCK, 12)).tolist()
-        self._i = 0
+    @property
+    def gyro_bias(self) -> list[float]:
+        return self._state[0:3].tolist()
 
-    def sample(self, dyn: JSBSimDynamics) -> tuple[tuple, tuple]:
-        """(gyro_rad_s, accel_m_s2) in body FRD."""
-        if self._i >= len(self._noise):
-            self._refill()
-        n = self._noise[self._i]
-        self._i += 1
-        gb, ab = self.gyro_bias, self.accel_bias
-        gw, aw, gs, as_ = self.gyro_walk, self.accel_walk, self.gyro_sigma, self.accel_sigma
-        gb[0] += gw * n[6]; gb[1] += gw * n[7]; gb[2] += gw * n[8]
-        ab[0] += aw * n[9]; ab[1] += aw * n[10]; ab[2] += aw * n[11]
-        p, q, r = dyn.body_rates_frd()
-        fx, fy, fz = dyn.specific_force_frd()
-        return ((p + gb[0] + gs * n[0], q + gb[1] + gs * n[1], r + gb[2] + gs * n[2]),
-                (fx + ab[0] + as_ * n[3], fy + ab[1] + as_ * n[4], fz + ab[2] + as_ * n[5]))
+    @property
+    def accel_bias(self) -> list[float]:
+        return self._state[3:6].tolist()
+
+    def sample(self, dyn: JSBSimDynamics) -> np.ndarray:
+        """[gyro_rad_s, accel_m_s2] in body FRD (one buffer, overwritten by the next sample)."""
+        i = self._i
+        if i >= self._noise.shape[0]:
+            self._noise = self.rng.standard_normal((_BLOCK, 12))
+            i = 0
+        self._i = i + 1
+        p, q, r, fx, fy, fz = dyn.imu_truth()
+        _imu_sample(self._noise, i, self._state, p, q, r, fx, fy, fz, self._out)
+        return self._out
+
+
+@kernel("void(float64[:, ::1], int64, float64[::1], float64, float64, float64, float64, "
+        "float64, float64, float64[::1])")
+def _imu_sample(noise, i, state, p, q, r, fx, fy, fz, out):
+    """Walk the biases by noise row i's [6:12], then truth + bias + white noise [0:6]."""
+    n = noise[i]
+    gw, aw, gs, as_ = state[6], state[7], state[8], state[9]
+    for j in range(3):
+        state[j] += gw * n[6 + j]
+        state[3 + j] += aw * n[9 + j]
+    out[0] = p + state[0] + gs * n[0]
+    out[1] = q + state[1] + gs * n[1]
+    out[2] = r + state[2] + gs * n[2]
+    out[3] = fx + state[3] + as_ * n[3]
+    out[4] = fy + state[4] + as_ * n[4]
+    out[5] = fz + state[5] + as_ * n[5]
 
 
 class Gps:
