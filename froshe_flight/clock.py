@@ -15,14 +15,8 @@ class SimClock:
         self.dt_us = 1_000_000 // physics_rate_hz
         self.dt_s = self.dt_us / 1e6
         self.tick = 0
-
-    @property
-    def time_us(self) -> int:
-        return self.tick * self.dt_us
-
-    @property
-    def time_s(self) -> float:
-        return self.tick * self.dt_s
+        self.time_us = 0          # tick * dt_us and tick * dt_s, kept by advance(): read on
+        self.time_s = 0.0         # every tick by every task, so plain attributes
 
     def divider(self, rate_hz: float, what: str) -> int:
         """Physics ticks per period of a `rate_hz` task; the rate must divide the physics rate."""
@@ -36,4 +30,6 @@ class SimClock:
         return round(seconds * self.physics_rate_hz)
 
     def advance(self) -> None:
-        self.tick += 1
+        tick = self.tick = self.tick + 1
+        self.time_us = tick * self.dt_us
+        self.time_s = tick * self.dt_s

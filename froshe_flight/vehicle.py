@@ -135,7 +135,7 @@ class Vehicle:
             self._gps_version = p.version
             self.gps.enabled = not p["SIM_GPS_BLOCK"]      # PX4 SITL's simulated outage
         dyn.step()
-        self.gps.measure(dyn, self.clock.tick * self.clock.dt_us)
+        self.gps.measure(dyn, self.clock.time_us)
         fc.step(self._sensors)
         if fc.outputs_seq != self._outputs_seq:
             self._apply_outputs()

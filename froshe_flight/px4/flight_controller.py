@@ -180,11 +180,11 @@ class FlightController:
     # --- one physics tick ----------------------------------------------------------------
     def step(self, sensors: SensorBus) -> None:
         """Run the sensor, estimator and control tasks due at this tick."""
-        tick = self.clock.tick
+        clock = self.clock
         imu, propagate, mag_due, predict, baro_due, gps_due, attitude, rate = \
-            self._schedule[tick % len(self._schedule)]
+            self._schedule[clock.tick % len(self._schedule)]
         ekf = self.ekf
-        time_us = tick * self.clock.dt_us
+        time_us = clock.time_us
         if imu:
             _imu_tick(sensors.imu(), self._imu, self._imu_dt, propagate)
         if propagate:

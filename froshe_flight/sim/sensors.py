@@ -32,8 +32,8 @@ class Imu:
             + rng.normal(0.0, cfg["accel_bias_m_s2"], 3).tolist()
             + [cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt), cfg["accel_bias_walk_m_s3"] * math.sqrt(dt),
                cfg["gyro_noise_rad_s"], cfg["accel_noise_m_s2"]])
-        self._noise = np.zeros((0, 12))
-        self._i = 0
+        self._noise = np.zeros((_BLOCK, 12))      # drawn at the first sample
+        self._i = _BLOCK
         self._out = np.zeros(6)
 
     @property
@@ -47,13 +47,13 @@ class Imu:
     def sample(self, dyn: JSBSimDynamics) -> np.ndarray:
         """[gyro_rad_s, accel_m_s2] in body FRD (one buffer, overwritten by the next sample)."""
         i = self._i
-        if i >= self._noise.shape[0]:
+        if i == _BLOCK:
             self._noise = self.rng.standard_normal((_BLOCK, 12))
             i = 0
         self._i = i + 1
-        p, q, r, fx, fy, fz = dyn.imu_truth()
-        _imu_sample(self._noise, i, self._state, p, q, r, fx, fy, fz, self._out)
-        return self._out
+        out = self._out
+        _imu_sample(self._noise, i, self._state, *dyn.imu_truth(), out)
+        return out
 
 
 @kernel("void(float64[:, ::1], int64, float64[::1], float64, float64, float64, float64, "
