@@ -30,7 +30,8 @@ class Imu:
         self._state = np.array(
             rng.normal(0.0, cfg["gyro_bias_rad_s"], 3).tolist()
             + rng.normal(0.0, cfg["accel_bias_m_s2"], 3).tolist()
-            + [cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt), cfg["accel_bias_walk_m_s3"] * math.sqrt(dt),
+            + [cfg["gyro_bias_walk_rad_s2"] * math.sqrt(dt),
+               cfg["accel_bias_walk_m_s3"] * math.sqrt(dt),
                cfg["gyro_noise_rad_s"], cfg["accel_noise_m_s2"]])
         self._noise = np.zeros((_BLOCK, 12))      # drawn at the first sample
         self._i = _BLOCK
