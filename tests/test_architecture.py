@@ -6,10 +6,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # what missions/ and ground_station/ may use of froshe_flight: transports, message helpers
-# and pure utilities (frames, world files)
+# and pure utilities (frames, world files, how a kernel is compiled)
 ALLOWED = ("froshe_flight.mavlink.link", "froshe_flight.mavlink.transport",
            "froshe_flight.mavlink.obstacle_distance", "froshe_flight.mavlink.parameters",
-           "froshe_flight.frames", "froshe_flight.sim.world")
+           "froshe_flight.frames", "froshe_flight.sim.world", "froshe_flight.jit")
 HARNESS = {ROOT / "ground_station" / "explore.py"}       # the composition root of `froshe explore`
 CLI = {ROOT / "froshe_flight" / "cli.py"}                # dispatches lazily to the mission side
 

@@ -43,8 +43,9 @@ class BaroSample:
 class SensorBus(Protocol):
     """The sensors as the flight controller sees them: each call returns a fresh sample."""
 
-    def imu(self) -> tuple[Vector3, Vector3]:
-        """(gyro_rad_s, accel_m_s2) in body FRD."""
+    def imu(self):
+        """Gyro (rad/s) then accelerometer (m/s^2), body FRD: a float64 array of 6 that the
+        next sample overwrites."""
 
     def mag(self) -> Vector3:
         """Magnetic field in body FRD, gauss."""
