@@ -6,6 +6,7 @@ and the coordinator's link watch), as QGroundControl would tell it.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 
 from pymavlink import mavutil
@@ -28,8 +29,10 @@ class Alert:
         return asdict(self)
 
 
+@functools.lru_cache(maxsize=64)
 def px4_mode_name(custom_mode: int | None) -> str:
-    """PX4's mode name from a HEARTBEAT's custom_mode, as pymavlink spells it."""
+    """PX4's mode name from a HEARTBEAT's custom_mode, as pymavlink spells it (a handful of
+    modes, asked for by every vehicle at the mission rate: each one's name made once)."""
     if custom_mode is None:
         return "-"
     return mavutil.interpret_px4_mode(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode)

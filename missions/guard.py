@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from missions.area import contains, inner_or_self, nearest_inside, offset
@@ -36,6 +37,7 @@ class SetpointGuard:
         self.region = offset(self.fence, -margin_m)
         if self.region.is_empty:
             raise ValueError(f"fence: nothing is left of it {margin_m:.2f} m inside its edge")
+        shapely.prepare(self.region)           # every setpoint asks it (the same answers, faster)
         self._inner = inner_or_self(self.region, CLAMP_INSET_M)
         self.ground = ground_down_m
         self.band = band_m

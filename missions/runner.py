@@ -108,6 +108,7 @@ class ControlGate:
 
     def __init__(self, link):
         self.link, self.closed, self.withheld = link, False, 0
+        self.now_s = link.now_s                 # asked many times a step: no lookup through the gate
 
     def __getattr__(self, name):
         return getattr(self.link, name)
@@ -415,8 +416,7 @@ class Mission:
                 self._go(State.DONE, f"aborted before the vehicle connected ({self.abort_why})")
                 return
             self._abort(self.abort_why)
-        handler = getattr(self, f"_s_{self.state.value}")
-        handler(now)
+        self._STEPS[self.state](self, now)
 
     def _s_connect(self, now):
         if self.custom_mode is not None:
@@ -867,6 +867,8 @@ class Mission:
             if link is not None:
                 link.close()
 
+    _STEPS: dict = {}                    # State -> its step method (filled below the class)
+
     def finalize_record(self) -> MissionRecord:
         if self.state == State.PILOT:
             self.record.outcome = f"a pilot took control ({self.record.pilot['mode_label']}) at " \
@@ -882,3 +884,6 @@ class Mission:
                                  "dropped_stale": self.builder.dropped_stale,
                                  "ground_returns": self.builder.ground_returns}
         return self.record
+
+
+Mission._STEPS.update({s: getattr(Mission, f"_s_{s.value}") for s in State})
