@@ -351,6 +351,8 @@ class MapBuilder:
         self.inserted = self.dropped_band = self.dropped_stale = 0
         self.ground_returns = 0                  # beams of inserted scans that met the ground
 
+    MESSAGES = frozenset(("LOCAL_POSITION_NED", "ATTITUDE", "OBSTACLE_DISTANCE"))   # all it reads
+
     def handle(self, msg, scan_time_us: int | None = None) -> None:
         """Feed one message. `scan_time_us` restamps an OBSTACLE_DISTANCE part in the vehicle's
         boot clock (a scan from a separate LiDAR connection carries its own clock's stamp)."""

@@ -342,7 +342,8 @@ class Mission:
                 self._go(State.ARM, "fence accepted")
             else:                                      # the envelope is on the vehicle, or no flight
                 self._abort(f"fence refused (MISSION_ACK {m.type}): no flight without it")
-        if self.builder is not None and not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
+        if t in MapBuilder.MESSAGES and self.builder is not None and \
+                not (self.scan_link is not None and t == "OBSTACLE_DISTANCE"):
             self._map(m, now)
 
     def _handle_scan_link(self, m) -> None:
