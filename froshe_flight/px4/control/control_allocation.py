@@ -19,6 +19,7 @@ import numpy as np
 
 from froshe_flight.jit import kernel
 from froshe_flight.px4.params import Params
+from froshe_flight.px4.control.mathlib import SaturationFlags
 
 MAX_ROTORS = 8                                  # PX4's max_num_mc_motors
 _ROTOR_FIELDS = ("PX", "PY", "PZ", "AX", "AY", "AZ", "KM", "CT")
@@ -50,7 +51,7 @@ def effectiveness_matrix(geometry) -> np.ndarray:
     return np.array(cols, dtype=float).reshape(-1, 4).T
 
 
-class ControlAllocator:
+class ControlAllocator(SaturationFlags):
     """Normalised torque (roll, pitch, yaw in [-1, 1]) + collective thrust [0, 1] -> rotor thrusts."""
 
     def __init__(self, params: Params, failures=None):
@@ -63,15 +64,6 @@ class ControlAllocator:
         self._failed: tuple[int, ...] = ()
         self._failures_version = failures.version if failures is not None else 0
         self._build(rotor_geometry(params))
-
-    @property
-    def saturation_positive(self) -> list[bool]:
-        """Per torque axis: more was asked than could be allocated (control_allocator_status)."""
-        return [bool(s) for s in self.sat[:3]]
-
-    @property
-    def saturation_negative(self) -> list[bool]:
-        return [bool(s) for s in self.sat[3:]]
 
     def _build(self, geometry) -> None:
         self.geometry = geometry

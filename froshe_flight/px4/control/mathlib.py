@@ -27,6 +27,21 @@ def lpf_alpha(cutoff_hz: float, dt: float) -> float:
 lpf_alpha_k = kernel("float64(float64, float64)")(lpf_alpha)
 
 
+@kernel("UniTuple(float64, 2)(float64, float64)")
+def _dl_mul(x, y):
+    """Dekker's exact product: x * y as the double-length z + zz (Veltkamp splits)."""
+    t = x * 134217729.0
+    hi = t - (t - x)
+    lo = x - hi
+    t = y * 134217729.0
+    hi2 = t - (t - y)
+    lo2 = y - hi2
+    p = hi * hi2
+    q = hi * lo2 + lo * hi2
+    z = p + q
+    return z, p - z + q + lo * lo2
+
+
 @kernel("float64(float64, float64)")
 def _norm2(a, b):
     """CPython's vector_norm for two finite values, |a| >= |b|, not both 0, a normal: the
@@ -38,28 +53,14 @@ def _norm2(a, b):
     frac2 = 0.0
     for x in (a, b):
         x *= scale
-        t = x * 134217729.0                   # Veltkamp split, Dekker's exact product
-        hi = t - (t - x)
-        lo = x - hi
-        p = hi * hi
-        q = hi * lo + lo * hi
-        z = p + q
-        frac1 += p - z + q + lo * lo
+        z, zz = _dl_mul(x, x)
+        frac1 += zz
         s = csum + z                           # fast two-sum
         frac2 += csum - s + z
         csum = s
     h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    x = -h
-    t = x * 134217729.0
-    hi = t - (t - x)
-    lo = x - hi
-    t = h * 134217729.0
-    hi2 = t - (t - h)
-    lo2 = h - hi2
-    p = hi * hi2
-    q = hi * lo2 + lo * hi2
-    z = p + q
-    frac1 += p - z + q + lo * lo2
+    z, zz = _dl_mul(-h, h)
+    frac1 += zz
     s = csum + z
     frac2 += csum - s + z
     csum = s
@@ -130,3 +131,17 @@ class LowPassFilter2p:
 
     def apply(self, x: float) -> float:
         return lpf2p_apply(self.coef, self.delay, 0, x)
+
+
+class SaturationFlags:
+    """control_allocator_status's per-axis saturation, as lists of bools over `self.sat`
+    (6 values: positive roll, pitch, yaw, then negative)."""
+
+    @property
+    def saturation_positive(self) -> list[bool]:
+        """Per torque axis: more was asked than could be allocated."""
+        return [bool(s) for s in self.sat[:3]]
+
+    @property
+    def saturation_negative(self) -> list[bool]:
+        return [bool(s) for s in self.sat[3:]]

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from froshe_flight.jit import kernel
-from froshe_flight.px4.control.mathlib import lpf2p_apply, lpf2p_coefficients
+from froshe_flight.px4.control.mathlib import SaturationFlags, lpf2p_apply, lpf2p_coefficients
 from froshe_flight.px4.params import Params
 
 # per axis: K, P, I, D, FF, integrator limit (PX4 names); the rows of RateController.gains
@@ -62,7 +62,7 @@ def rate_pid(mem, rates_sp, r0, r1, r2, landed, dt):
     prev[3] = 1.0
 
 
-class RateController:
+class RateController(SaturationFlags):
     """Body-rate PID + FF; integrators frozen in the direction the allocator saturates."""
 
     def __init__(self, params: Params, dt: float):
@@ -82,14 +82,6 @@ class RateController:
     def reset(self) -> None:
         self.mem[ROW_DELAY:ROW_SAT + 1] = 0.0     # integral, rate_dot, last rates, saturation
         self._filters()
-
-    @property
-    def saturation_positive(self) -> list[bool]:
-        return [bool(s) for s in self.sat[:3]]
-
-    @property
-    def saturation_negative(self) -> list[bool]:
-        return [bool(s) for s in self.sat[3:]]
 
     def _filters(self) -> None:
         self._cutoff = self.params["IMU_DGYRO_CUTOFF"]
