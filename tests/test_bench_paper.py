@@ -19,7 +19,7 @@ import pytest
 
 from benchmarks import figures
 from benchmarks.grid import run_key, software_version
-from benchmarks.paper import main
+from benchmarks.paper import _versions, main
 from benchmarks.results import read_rows
 from benchmarks.table import markdown, summarise
 
@@ -256,3 +256,23 @@ def test_saved_heldout_grid_figures_are_its_rows():
             t = np.arange(0.0, max(c[-1, 0] - c[0, 0] for c in curves) + 1.0)
             expected = np.mean([np.interp(t, c[:, 0] - c[0, 0], 6400 * c[:, 1]) for c in curves], axis=0)
             assert np.allclose(cov[f"coverage|{n}|{s}"].get_ydata(), expected)
+
+
+def test_saved_one_two_uav_grid_is_what_the_readme_says():
+    """docs/results/one-two-uav-seeds-10-12: 180 rows, every cell (2 worlds x 3 areas x 1-2
+    UAVs x 5 strategies) three seeds, all completed and landed, no contact; the README's
+    headline and safety rows are the ones its table gives."""
+    folder = ROOT / "docs" / "results" / "one-two-uav-seeds-10-12"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and len(rows) == 180
+    cells = {(r["world"], r["area_m2"], r["vehicles"], r["strategy"]) for r in rows}
+    assert len(cells) == 60 and all(r["completed"] and r["all_landed_disarmed"] for r in rows)
+    forest = [r for r in rows if r["world"] == "forest"]           # (grass has no trunks)
+    assert sum(r["collisions"] for r in rows) == 0 and min(r["min_clearance_m"] for r in forest) > 0.386
+    table = markdown(summarise(rows), _versions(rows))
+    assert table == (folder / "table.md").read_text()
+    readme = (ROOT / "README.md").read_text()
+    for line in table.splitlines():
+        if line.startswith(("| **mean of 6 cells**", "| closest approach", "| runs completed",
+                            "| forest | 6400 | 2 | froshe")):
+            assert line in readme, line
