@@ -145,7 +145,7 @@ class Vehicle:
         self._outputs_seq = fc.outputs_seq
         self.dyn.set_motor_commands(self._motor_commands(fc.motor_commands))
 
-    def _motor_commands(self, commands) -> list[float]:
+    def _motor_commands(self, commands: np.ndarray) -> list[float]:
         """PX4's gz bridge ESC outputs: actuator_motors u in [0, 1] becomes the rotor speed
         SIM_GZ_EC_MIN + (MAX - MIN) * u rad/s (idle at MIN), a stopped motor (NaN) gets
         SIM_GZ_EC_DIS. Outputs beyond CA_ROTOR_COUNT get nothing; rotors the mixer lacks
@@ -155,8 +155,6 @@ class Vehicle:
             self._esc_version = p.version
             for i, names in enumerate(self._esc):
                 self._esc_table[i] = [p[k] for k in names]
-        if type(commands) is not np.ndarray:
-            commands = np.array(commands, dtype=float)
         esc_outputs(commands, self._esc_table, self._esc_out)
         out = self._esc_out.tolist()
         if self.fc.failures.failures:

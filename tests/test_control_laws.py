@@ -170,7 +170,7 @@ def test_thrust_model_inversion():
 
 def test_gz_esc_outputs_idle_armed_and_stop_disarmed():
     v = Vehicle(SimClock(250))
-    assert v._motor_commands([0.0, 1.0, 0.5, math.nan]) == [150.0, 1000.0, 575.0, 0.0]
+    assert v._motor_commands(np.array([0.0, 1.0, 0.5, math.nan])) == [150.0, 1000.0, 575.0, 0.0]   # actuator_motors
 
 
 # --- hover thrust estimator ---------------------------------------------------------------

@@ -85,7 +85,7 @@ class FlightController:
         self._thr_mdl_fac = 0.0
         self._commands = np.zeros(self.allocator.n)        # the motor outputs the rate loop writes
         # actuator_motors: 0..1 per motor, NaN = stopped (the output's disarmed value)
-        self.motor_commands = [math.nan] * self.allocator.n
+        self.motor_commands = np.full(self.allocator.n, math.nan)
         self.outputs_seq = 0                              # bumped on every new actuator command
         self.ground_down_m = 0.0
         self.is_landed = True
@@ -113,7 +113,7 @@ class FlightController:
         self.armed = False
         self.rotor_thrust = [0.0] * len(self.rotor_thrust)
         self.hover_thrust_estimator.reset()
-        self._publish([math.nan] * len(self.rotor_thrust))
+        self._publish(np.full(len(self.rotor_thrust), math.nan))
 
     def actuator_test(self, motor: int, command: float, until_us: int) -> None:
         """Spin one motor at `command` (0..1) until `until_us`; NaN or a past time stops it."""
@@ -126,7 +126,7 @@ class FlightController:
     def _publish_motor_test(self) -> None:
         now = self.clock.time_us
         self._motor_test = {m: t for m, t in self._motor_test.items() if t[1] > now}
-        out = [math.nan] * self.allocator.n
+        out = np.full(self.allocator.n, math.nan)
         for m, (u, _) in self._motor_test.items():
             if m < len(out):
                 out[m] = u
@@ -164,16 +164,13 @@ class FlightController:
         omega = SIM_GZ_EC_MIN + (MAX - MIN) u: the simulated pack's load (the mixer's own
         thrust model is linear in u, the rotor's is not)."""
         p, out = self.params, []
-        commands = self.motor_commands
-        if type(commands) is np.ndarray:
-            commands = commands.tolist()          # plain floats: faster to iterate
-        for u, (k_min, k_max) in zip(commands, _ESC_RANGE):
+        for u, (k_min, k_max) in zip(self.motor_commands.tolist(), _ESC_RANGE):   # plain floats
             lo, hi = p[k_min], p[k_max]
             w = 0.0 if u != u or hi <= 0 else (lo + (hi - lo) * u) / hi
             out.append(w * w)
         return out
 
-    def _publish(self, commands: list[float]) -> None:
+    def _publish(self, commands: np.ndarray) -> None:
         self.motor_commands = commands
         self.outputs_seq += 1
 
