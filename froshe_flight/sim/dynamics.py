@@ -86,22 +86,11 @@ class JSBSimDynamics:
         self._run()
 
     # --- truth, SI -------------------------------------------------------------------------
-    def specific_force_frd(self) -> tuple[float, float, float]:
-        """Non-gravitational acceleration at the CG, body FRD, m/s^2 (what an IMU measures)."""
-        k = self._lbf_per_kg
-        f = self._f
-        return (f[0].get_double_value() * k, f[1].get_double_value() * k,
-                f[2].get_double_value() * k)
-
     def imu_truth(self) -> tuple[float, float, float, float, float, float]:
         """Body rates (rad/s) and specific force (m/s^2), FRD: what an IMU measures."""
         k, (fx, fy, fz), (p, q, r) = self._lbf_per_kg, self._f, self._pqr
         return (p.get_double_value(), q.get_double_value(), r.get_double_value(),
                 fx.get_double_value() * k, fy.get_double_value() * k, fz.get_double_value() * k)
-
-    def body_rates_frd(self) -> tuple[float, float, float]:
-        p = self._pqr
-        return (p[0].get_double_value(), p[1].get_double_value(), p[2].get_double_value())
 
     def euler_rad(self) -> tuple[float, float, float]:
         e = self._euler
