@@ -276,19 +276,23 @@ class TrajectoryFollower:
         return np.interp(s, self.cum, xy[:, 0]), np.interp(s, self.cum, xy[:, 1])
 
     def step(self, dt: float):
-        """Advance; returns ((x, y), (vx, vy)) of the carrot."""
+        """Advance; returns ((x, y), (vx, vy), (ax, ay)) of the carrot: its acceleration along
+        the path is the feed-forward PX4's position loop adds, so the vehicle brakes for a
+        corner with the carrot instead of running ahead of it until its error builds up."""
         remaining = self.length - self.s
         target_v = min(self.v_max, math.sqrt(max(0.0, 2.0 * self.a_max * remaining)))
         for cs, cv in zip(self.corner_s, self.corner_v):
             if cs >= self.s:
                 target_v = min(target_v, math.sqrt(cv * cv + 2.0 * self.a_max * (cs - self.s)))
+        v0 = self.v
         if self.v < target_v:
             self.v = min(target_v, self.v + self.a_max * dt)
         else:
             self.v = max(target_v, self.v - self.a_max * dt)
         self.s = min(self.length, self.s + self.v * dt)
         p, u = self.point(self.s)
-        return p, (u[0] * self.v, u[1] * self.v)
+        a = (self.v - v0) / dt
+        return p, (u[0] * self.v, u[1] * self.v), (u[0] * a, u[1] * a)
 
     @property
     def finished(self) -> bool:

@@ -458,7 +458,7 @@ class Mission:
         self.builder = MapBuilder(self.grid, self.cfg.band_m, self.home[3], self.offset)
         local_fence = affinity.translate(self.geometry.fence, -self.offset[0], -self.offset[1])
         self.guard = SetpointGuard(local_fence, cfg.brake_m, self.home[3], cfg.band_m, cfg.v_max_m_s,
-                                   cfg.v_z_m_s, SETPOINT_HZ)
+                                   cfg.v_z_m_s, SETPOINT_HZ, cfg.a_max_m_s2)
 
     def _s_upload_fence(self, now):
         if not self._fence_sent:
@@ -514,14 +514,14 @@ class Mission:
         elif self.in_state_s() > 60.0:
             self._abort("take-off timed out")
 
-    def _stream(self, pos, vel=(0.0, 0.0, 0.0)) -> None:
-        out = self.guard.check(pos, vel)
+    def _stream(self, pos, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
+        out = self.guard.check(pos, vel, acc)
         if out is None:
             return
-        (x, y, z), (vx, vy, vz) = out
+        (x, y, z), (vx, vy, vz), (ax, ay, az) = out
         self.link.send(M.MAVLink_set_position_target_local_ned_message(
-            0, self.link.target_system, 1, M.MAV_FRAME_LOCAL_NED, 0b110111000000,
-            x, y, z, vx, vy, vz, 0, 0, 0, 0.0, 0.0))
+            0, self.link.target_system, 1, M.MAV_FRAME_LOCAL_NED, 0b110000000000,
+            x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0))
 
     def _tick_setpoint(self, now) -> bool:
         if now + 1e-9 < self._next_sp:
@@ -580,7 +580,10 @@ class Mission:
                 self.replans_blocked += 1
         if goal_map is not None and now - self._last_plan >= replan_s:
             self._last_plan = now
-            start = self.position_map
+            # from the last setpoint sent, not from the vehicle: the carrot goes on from where
+            # it is, so no setpoint ever moves more than the speed limit allows (the vehicle
+            # flies the old path's piece up to it, planned clear as well)
+            start = self._setpoint_map() or self.position_map
             stop = stopping_point(start, self.vel_xy, self.cfg.a_max_m_s2)
             path = self.planner.plan_route(self.shared or self.grid, start, [goal_map, *onward], stop)
             self._planned = path is not None
@@ -592,9 +595,9 @@ class Mission:
             if not self.follower.path:
                 self._stream(self._hold)
                 return
-            (x, y), (vx, vy) = self.follower.step(1.0 / SETPOINT_HZ)
+            (x, y), (vx, vy), (ax, ay) = self.follower.step(1.0 / SETPOINT_HZ)
             z = self.home[3] - self.cfg.altitude_m
-            self._stream((x - self.offset[0], y - self.offset[1], z), (vx, vy, 0.0))
+            self._stream((x - self.offset[0], y - self.offset[1], z), (vx, vy, 0.0), (ax, ay, 0.0))
 
     def _expect(self, *modes) -> None:
         """The mission just commanded a mode change: the mode now and `modes` are its own
@@ -709,7 +712,7 @@ class Mission:
                 self.follower.set_path([self._scan_hold], keep_speed=False)
                 self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  no LiDAR scan for {silent:.1f} s: holding")
             if self._tick_setpoint(now):
-                (x, y), _ = self.follower.step(1.0 / SETPOINT_HZ)
+                (x, y), *_ = self.follower.step(1.0 / SETPOINT_HZ)
                 self._stream((x - self.offset[0], y - self.offset[1], self.home[3] - self.cfg.altitude_m))
             return True
         if self._scan_hold is not None:

@@ -100,7 +100,7 @@ def test_guard_outputs_always_lie_in_the_fence_shrunk_by_the_margin(poly, grow, 
         return
     guard.reset_to((seq[0][0], seq[0][1], -2.0))         # starting anywhere, inside or out
     for x, y, vx, vy in seq:
-        (px, py, _), _ = guard.check((x, y, -2.0), (vx, vy, 0.0))
+        (px, py, _), *_ = guard.check((x, y, -2.0), (vx, vy, 0.0))
         assert guard.region.intersects(Point(px, py))                   # the shrunk polygon
         # and the margin from the fence, to the 1 % GEOS may simplify a buffer's input by
         assert fence.exterior.distance(Point(px, py)) >= margin * (1 - GEOS_SIMPLIFY) - 1e-9
@@ -116,8 +116,8 @@ plans = st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-6,
 def test_setpoints_never_jump(poly, margin, limits, plan):
     """Random plans -- far jumps, targets outside the fence or the band, round concave
     corners -- held for random numbers of ticks: every setpoint sent after the first lies
-    within the guard's step (2 v_max dt + 0.3 m; vertically 2 v_z dt + 0.2 m) of the one
-    before, and inside the region and band."""
+    within the speed limit's step (v_max dt; vertically v_z dt) of the one before, and inside
+    the region and band."""
     vmax, vz = limits
     fence = Polygon(poly)
     try:
@@ -129,9 +129,9 @@ def test_setpoints_never_jump(poly, margin, limits, plan):
     last = np.array([c.x, c.y, -2.0])
     for x, y, z, ticks in plan:
         for _ in range(ticks):
-            (px, py, pz), _ = guard.check((x, y, z), (vmax, 0.0, 0.0))
-            assert math.hypot(px - last[0], py - last[1]) <= (2 * vmax / 20.0 + 0.3) * (1 + 1e-9)
-            assert abs(pz - last[2]) <= (2 * vz / 20.0 + 0.2) * (1 + 1e-9)
+            (px, py, pz), *_ = guard.check((x, y, z), (vmax, 0.0, 0.0))
+            assert math.hypot(px - last[0], py - last[1]) <= vmax / 20.0 * (1 + 1e-9)
+            assert abs(pz - last[2]) <= vz / 20.0 * (1 + 1e-9)
             assert guard.region.intersects(Point(px, py)) and -4.0 <= pz <= -1.0
             last = np.array([px, py, pz])
     assert guard.counts.refused == 0 and guard.counts.sent == sum(t for *_, t in plan)

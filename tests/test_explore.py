@@ -33,6 +33,9 @@ def _check_success(rec, n):
         assert v["final_state"] == "done" and v["landed_at_end"] and not v["armed_at_end"]
         assert v["outcome"] == "landed and disarmed (over home)" and v["failsafes"] == []
         assert v["setpoints"]["sent"] > 0 and v["path_length_m"] > 1.0
+        # the carrot runs on from the last setpoint at most at v_max: the guard's v_max dt
+        # limit holds only the first climb from take-off height into the band (~5 ticks)
+        assert v["setpoints"]["rate_limited"] <= 10
         assert {"collecting", "herding"} & set(v["mode_time_s"])
     assert rec["fleet"]["exploration_time_s"] > 0
     assert rec["fleet"]["coverage_curve"][-1][1] >= 0.99
@@ -92,9 +95,9 @@ def test_a_target_clamped_to_the_fence_keeps_no_velocity_through_it():
     area = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
     guard = SetpointGuard(offset(Polygon(area), 2.0), 0.0, 0.0, (1.0, 4.0), 1.0, 1.0)
     guard.reset_to((21.5, 10.0, -2.0))
-    (x, y, _), (vx, vy, _) = guard.check((22.5, 10.0, -2.0), (0.6, 0.8, 0.0))
+    (x, y, _), (vx, vy, _), _ = guard.check((22.5, 10.0, -2.0), (0.6, 0.8, 0.0))
     assert x < 22.0 and y == 10.0 and vx == 0.0 and vy == 0.8 and guard.counts.clamped == 1
-    _, (vx, vy, _) = guard.check((22.5, 10.0, -2.0), (-0.6, 0.8, 0.0))   # already heading back in
+    _, (vx, vy, _), _ = guard.check((22.5, 10.0, -2.0), (-0.6, 0.8, 0.0))   # already heading back in
     assert (vx, vy) == (-0.6, 0.8)
 
 

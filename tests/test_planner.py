@@ -191,7 +191,7 @@ def test_a_collecting_route_flies_through_p_c_without_stopping():
         f.set_path(path, keep_speed=False)
         track = []
         while not f.finished and len(track) < 2000:
-            xy, v = f.step(0.05)
+            xy, v, _ = f.step(0.05)
             track.append((xy, math.hypot(*v)))
         return track
     track = fly(path)
