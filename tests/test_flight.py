@@ -9,6 +9,9 @@ import pytest
 from froshe_flight.px4.topics import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
 from froshe_flight.track import COLUMNS, columns
+from missions.planner import TrajectoryFollower
+
+NAN = math.nan
 
 
 AIRFRAMES = pytest.mark.parametrize("airframe", ["x500", "f550"])
@@ -130,3 +133,47 @@ def test_track_keeps_one_frame_and_takeoff_is_above_home_on_the_estimate():
     # Gauss-Markov): seed 0 0.08 m
     assert tk["true_climb_m"] == pytest.approx(tk["height_above_home_m"] + tk["height_error_at_arming_m"],
                                                abs=0.12)
+
+
+def _fly_carrot(feed_forward: bool, seed: int = 3):
+    """The mission's carrot (1 m/s, 1 m/s^2, the forest's limits) round a path of 90 deg and
+    sharper corners at 20 Hz, as the mission streams it: the truth's largest distance from the
+    path and largest lead ahead of the carrot along its motion."""
+    f = new_flight(seed=seed)
+    v = f.vehicle
+    takeoff(f, 2.0)
+    n0, e0, d0 = v.fc.setpoint.position
+    yaw = v.fc.setpoint.yaw
+    path = np.array([(0, 0), (8, 0), (8, 4), (2, 6), (6, 10), (6, 2)], dtype=float) + (n0, e0)
+    carrot = TrajectoryFollower(1.0, 1.0)
+    carrot.set_path(path, keep_speed=False)
+    per = f.sim.clock.ticks(0.05)
+    truth, sps = [], []
+    while not carrot.finished:
+        (x, y), (vx, vy), (ax, ay) = carrot.step(0.05)
+        acc = (ax, ay, 0.0) if feed_forward else (NAN, NAN, NAN)
+        v.fc.setpoint = Setpoint(position=(x, y, d0), velocity=(vx, vy, 0.0), acceleration=acc, yaw=yaw)
+        for _ in range(per):
+            f.sim.step()
+            truth.append(v.truth_position_ned()[:2])
+            sps.append((x, y, vx, vy))
+    p, sp = np.array(truth), np.array(sps)
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("kij,ij->ki", p[:, None, :] - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+    off_path = np.linalg.norm(p[:, None, :] - (a + t[..., None] * ab), axis=2).min(axis=1)
+    speed = np.hypot(sp[:, 2], sp[:, 3])
+    moving = speed > 1e-6
+    lead = np.einsum("ij,ij->i", (p - sp[:, :2])[moving], sp[moving, 2:]) / speed[moving]
+    return off_path.max(), lead.max()
+
+
+def test_carrot_acceleration_feed_forward_brakes_the_vehicle_with_the_carrot():
+    """PX4's position loop adds the setpoint's acceleration: with it the vehicle slows for a
+    corner with the carrot instead of running ahead until its error builds up (seed 3: lead
+    0.28 -> 0.14 m, off the path 0.49 -> 0.38 m). The mission plans from its last setpoint,
+    so a lead is not reset by the next plan: it is what the planner's clearance must hold."""
+    off_without, lead_without = _fly_carrot(False)
+    off_with, lead_with = _fly_carrot(True)
+    assert lead_with <= 0.18 and lead_with < 0.6 * lead_without
+    assert off_with <= 0.42 and off_with < 0.85 * off_without
