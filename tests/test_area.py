@@ -108,28 +108,31 @@ def test_guard_outputs_always_lie_in_the_fence_shrunk_by_the_margin(poly, grow, 
 
 
 plans = st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-6, 1),
-                           st.integers(1, 30)), min_size=1, max_size=12)
+                           st.floats(-10, 10), st.floats(-10, 10), st.integers(1, 30)),
+                 min_size=1, max_size=12)
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)
-@given(star_polygons(), st.floats(0.3, 3.0), st.sampled_from([(1.0, 1.0), (4.0, 2.0)]), plans)
+@given(star_polygons(), st.floats(0.3, 3.0), st.sampled_from([(1.0, 1.0, 1.0), (4.0, 2.0, 2.0)]),
+       plans)
 def test_setpoints_never_jump(poly, margin, limits, plan):
     """Random plans -- far jumps, targets outside the fence or the band, round concave
-    corners -- held for random numbers of ticks: every setpoint sent after the first lies
-    within the speed limit's step (v_max dt; vertically v_z dt) of the one before, and inside
-    the region and band."""
-    vmax, vz = limits
+    corners, any feed-forward -- held for random numbers of ticks: every setpoint sent after
+    the first lies within the speed limit's step (v_max dt; vertically v_z dt) of the one
+    before, inside the region and band, its velocity and acceleration within the limits."""
+    vmax, vz, amax = limits
     fence = Polygon(poly)
     try:
-        guard = SetpointGuard(fence, margin, 0.0, (1.0, 4.0), vmax, vz, 20.0)
+        guard = SetpointGuard(fence, margin, 0.0, (1.0, 4.0), vmax, vz, 20.0, amax)
     except ValueError:
         return
     c = guard.region.representative_point()
     guard.reset_to((c.x, c.y, -2.0))
     last = np.array([c.x, c.y, -2.0])
-    for x, y, z, ticks in plan:
+    for x, y, z, ax, ay, ticks in plan:
         for _ in range(ticks):
-            (px, py, pz), *_ = guard.check((x, y, z), (vmax, 0.0, 0.0))
+            (px, py, pz), (vx, vy, _), a = guard.check((x, y, z), (2 * vmax, 0.0, 0.0), (ax, ay, 0.0))
+            assert math.hypot(vx, vy) <= vmax * (1 + 1e-9) and math.hypot(*a) <= amax * (1 + 1e-9)
             assert math.hypot(px - last[0], py - last[1]) <= vmax / 20.0 * (1 + 1e-9)
             assert abs(pz - last[2]) <= vz / 20.0 * (1 + 1e-9)
             assert guard.region.intersects(Point(px, py)) and -4.0 <= pz <= -1.0
