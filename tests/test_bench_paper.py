@@ -276,3 +276,33 @@ def test_saved_one_two_uav_grid_is_what_the_readme_says():
         if line.startswith(("| **mean of 6 cells**", "| closest approach", "| runs completed",
                             "| forest | 6400 | 2 | froshe")):
             assert line in readme, line
+
+
+def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
+    """docs/results/setpoint-feed-forward: the 105 held-out runs flown again with the strict
+    step and the acceleration feed-forward, all completed and landed, no contact, none
+    closer to a trunk than the same runs with the stream before; the README's rows are the
+    ones the rows give."""
+    folder = ROOT / "docs" / "results" / "setpoint-feed-forward"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and len(rows) == 105
+    assert all(r["completed"] and r["all_landed_disarmed"] for r in rows)
+    assert sum(r["collisions"] + r["altitude_excursions"] + r["geofence_breaches"] for r in rows) == 0
+    assert max(r["fence_excursion_m"] for r in rows) == 0.0
+    table = markdown(summarise(rows), _versions(rows))
+    assert table == (folder / "table.md").read_text()
+    before = {}
+    for name in ("three-uav-seeds-10-19", "one-two-uav-seeds-10-12"):
+        for r in read_rows(ROOT / "docs" / "results" / name / "results.jsonl")[0]:
+            before[(r["world"], r["area_m2"], r["vehicles"], r["strategy"], r["seed"])] = r
+    pairs = [(r, before[(r["world"], r["area_m2"], r["vehicles"], r["strategy"], r["seed"])]) for r in rows]
+    forest = [(r, b) for r, b in pairs if r["world"] == "forest"]
+    closest, closest_before = (min(x[k]["min_clearance_m"] for x in forest) for k in (0, 1))
+    assert (closest, closest_before) == (0.546, 0.499)
+    assert round(statistics.median(r["min_clearance_m"] for r, _ in forest), 2) == 0.76
+    assert round(statistics.median(b["min_clearance_m"] for _, b in forest), 2) == 0.72
+    change = [(r["exploration_time_s"] - b["exploration_time_s"]) / b["exploration_time_s"] for r, b in pairs]
+    assert round(-100 * statistics.mean(change), 1) == 3.3 and sum(c < 0 for c in change) == 71
+    readme = (ROOT / "README.md").read_text()
+    assert "| closest approach to a trunk (median of the forest runs) | 0.546 m (0.76 m) | 0.499 m (0.72 m) |" in readme
+    assert "| exploration time | 3.3 % shorter on average (71 of 105 runs faster) | |" in readme
