@@ -1,5 +1,6 @@
 """Real-time factor of the simulator: full stack hovering vs bare JSBSim, 1/3/10 vehicles,
-per airframe (the flight-stack half of `froshe bench speed`; see benchmarks/speed.py).
+per airframe (the flight-stack half of `froshe bench speed`; see benchmarks/speed.py), and
+the flight stack's time by part against its target's budget.
 
     python benchmarks/sim_speed.py [--vehicles 1 3 10] [--seconds 20] [--json PATH]
 """
@@ -28,6 +29,8 @@ def main(argv: list[str] | None = None) -> int:
         for n in args.vehicles:
             results.append(r := speed.stack_rtfs(n, args.seconds, airframe, args.repeat))
             print(f"{airframe:8s} {n:8d} {r['full_stack_rtf']:15.1f} {r['bare_jsbsim_rtf']:16.1f}")
+    for airframe in args.airframes:
+        print(f"\n{airframe}\n" + speed.stack_table([r for r in results if r["airframe"] == airframe]))
     if args.json:
         write_json_atomic(args.json, {"physics_rate_hz": speed.physics_rate_hz(), "results": results})
     return 0

@@ -24,9 +24,10 @@ import sys
 import tempfile
 import time
 from collections import Counter
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 TARGETS = {3: 30.0, 10: 10.0}                  # explore RTF (issue 6)
+STACK_TARGETS = {1: 300.0, 3: 100.0, 10: 30.0}  # flight stack hovering (issue 22)
 DEFAULT_SCENARIOS = ("1:1600", "3:1600", "10:6400")
 
 
@@ -138,7 +139,10 @@ def explore_median(n: int, area: float, seed: int, repeat: int) -> dict:
     return runs[len(runs) // 2] | {"rtf_of_runs": [r["real_time_factor"] for r in runs]}
 
 
-def full_stack_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int | None = None) -> float:
+def full_stack_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int | None = None,
+                   spent: Counter | None = None) -> float:
+    """RTF of n vehicles hovering; with `spent`, the measured window runs under the part
+    clock and adds each part's exclusive time to it."""
     from froshe_flight.clock import SimClock
     from froshe_flight.px4.topics import Setpoint
     from froshe_flight.frames import GeoOrigin
@@ -155,9 +159,10 @@ def full_stack_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int 
         v.fc.arm()
         v.fc.setpoint = Setpoint(position=(v.ekf.p[0], v.ekf.p[1], v.fc.ground_down_m - 2.0), yaw=0.0)
     sim.run(8.0)
-    wall0 = time.perf_counter()
-    sim.run(seconds)
-    wall = time.perf_counter() - wall0
+    with part_clock(spent) if spent is not None else nullcontext():
+        wall0 = time.perf_counter()
+        sim.run(seconds)
+        wall = time.perf_counter() - wall0
     assert all(v.dyn.height_agl_m() > 1.5 for v in vehicles), "a vehicle is not hovering"
     return seconds / wall
 
@@ -183,9 +188,29 @@ def bare_jsbsim_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int
 
 
 def stack_rtfs(n: int, seconds: float, airframe: str, repeat: int) -> dict:
+    """Median RTFs of the flight stack and of bare JSBSim, and one more flight-stack run under
+    the part clock (its own wall time, the clock's ~15 % included, is not an RTF figure)."""
+    spent = Counter()
+    full_stack_rtf(n, seconds, airframe, spent=spent)
     return {"airframe": airframe, "vehicles": n,
             "full_stack_rtf": round(statistics.median(full_stack_rtf(n, seconds, airframe) for _ in range(repeat)), 1),
-            "bare_jsbsim_rtf": round(statistics.median(bare_jsbsim_rtf(n, seconds, airframe) for _ in range(repeat)), 1)}
+            "bare_jsbsim_rtf": round(statistics.median(bare_jsbsim_rtf(n, seconds, airframe) for _ in range(repeat)), 1),
+            "part_ms_per_sim_s": {p: round(1000 * v / seconds, 2) for p, v in spent.most_common()}}
+
+
+def stack_table(rows: list[dict]) -> str:
+    """The flight stack's parts, and what the libraries leave of its target's budget."""
+    parts = list(dict.fromkeys(p for r in rows for p in r["part_ms_per_sim_s"]))
+    lines = [f"{'UAVs':>4s}   flight stack hovering, wall ms per simulated s by part (under the part clock)",
+             f"{'':4s}   " + " ".join(f"{p[:9]:>9s}" for p in parts)
+             + f" {'target':>7s} {'budget':>7s} {'JSBSim+filterpy':>16s}"]
+    for r in rows:
+        ms = r["part_ms_per_sim_s"]
+        target = STACK_TARGETS.get(r["vehicles"])
+        budget = f">= {target:.0f} {1000 / target:7.2f}" if target else f"{'':>7s} {'':>7s}"
+        lines.append(f"{r['vehicles']:4d}   " + " ".join(f"{ms.get(p, 0.0):9.2f}" for p in parts)
+                     + f" {budget} {ms.get('jsbsim', 0.0) + ms.get('filterpy', 0.0):16.2f}")
+    return "\n".join(lines)
 
 
 def explore_tables(rows: list[dict]) -> str:
@@ -247,11 +272,14 @@ def main(argv: list[str] | None = None, prog: str = "froshe bench speed") -> int
         ex = explore_median(n, area, args.seed, args.repeat)
         stack = stack_rtfs(n, args.seconds, "x500", args.repeat)
         rows.append({"vehicles": n, "area_m2": area, "explore": ex, "flight_stack_rtf": stack["full_stack_rtf"],
-                     "bare_jsbsim_rtf": stack["bare_jsbsim_rtf"]})
+                     "bare_jsbsim_rtf": stack["bare_jsbsim_rtf"],
+                     "flight_stack_part_ms_per_sim_s": stack["part_ms_per_sim_s"]})
         target = "" if ex["target"] is None else f">= {ex['target']:.0f}"
         print(f"{n:4d} {area:8.0f} {ex['real_time_factor']:12.1f} {target:>7s} "
               f"{stack['full_stack_rtf']:17.1f} {stack['bare_jsbsim_rtf']:16.1f}", flush=True)
     print("\n" + explore_tables([r["explore"] for r in rows]))
+    print("\n" + stack_table([{"vehicles": r["vehicles"], "part_ms_per_sim_s": r["flight_stack_part_ms_per_sim_s"]}
+                              for r in rows]))
     if args.json:
         from ground_station.report import write_json_atomic
         write_json_atomic(args.json, {"physics_rate_hz": physics_rate_hz(), "seed": args.seed,

@@ -31,6 +31,14 @@ def test_sim_speed_prints_full_stack_and_bare_rtf(tmp_path, capsys):
     assert {r["airframe"] for r in res} == {"x500", "f550"}
     assert all(r["bare_jsbsim_rtf"] > r["full_stack_rtf"] > 1.0 for r in res)
     assert "full stack RTF" in capsys.readouterr().out
+    # the flight stack's own time by part: the libraries and the flight software all appear,
+    # and together they are the hover's wall time per simulated second at that RTF (+- the
+    # part clock's own cost and the other run's noise)
+    for r in res:
+        parts = r["part_ms_per_sim_s"]
+        assert {"jsbsim", "filterpy", "estimator", "flight control", "sensors"} <= set(parts)
+        assert all(v > 0 for v in parts.values())
+        assert 0.5 < sum(parts.values()) / (1000 / r["full_stack_rtf"]) < 2.5
 
 
 def test_mapping_speed_prints_each_figure(tmp_path, capsys):
