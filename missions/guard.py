@@ -71,7 +71,7 @@ class SetpointGuard:
         if abs(v[2]) > self.vzmax * (1 + 1e-9):
             v[2] = math.copysign(self.vzmax, v[2])
             clamped = True
-        an = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        an = math.hypot(a[0], a[1], a[2])
         if an > self.amax * (1 + 1e-9):
             a *= self.amax / an
             clamped = True

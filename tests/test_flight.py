@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+import shapely
+from shapely.geometry import LineString
 
 from froshe_flight.px4.topics import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
@@ -158,10 +160,7 @@ def _fly_carrot(feed_forward: bool, seed: int = 3):
             truth.append(v.truth_position_ned()[:2])
             sps.append((x, y, vx, vy))
     p, sp = np.array(truth), np.array(sps)
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    t = np.clip(np.einsum("kij,ij->ki", p[:, None, :] - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
-    off_path = np.linalg.norm(p[:, None, :] - (a + t[..., None] * ab), axis=2).min(axis=1)
+    off_path = shapely.distance(LineString(path), shapely.points(p))
     speed = np.hypot(sp[:, 2], sp[:, 3])
     moving = speed > 1e-6
     lead = np.einsum("ij,ij->i", (p - sp[:, :2])[moving], sp[moving, 2:]) / speed[moving]
