@@ -9,6 +9,9 @@
 - rate monitor: E, ΔE, FMA and SMA of one FroShe UAV, the monitor's decisions (black: d_t
   changed, yellow: unchanged), d_t and the UAV's collecting/herding spells (the paper's Fig. 5).
 
+Rows a vehicle of which took no part (`benchmarks.results.invalid_reason`) and rows of
+interrupted runs are left out of every figure.
+
 Each `draw_*` returns the matplotlib Figure with a gid on every artist that carries a
 number, so a test can read back what was drawn.
 """
@@ -18,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.results import valid_rows
 from benchmarks.table import cells, change_pct, strategy_order
 
 COLOURS = {"froshe": "tab:green", "greedy": "tab:blue", "burgard": "tab:orange", "burgard2005": "tab:brown",
@@ -34,7 +38,7 @@ def _plt():
 
 def draw_boxplots(rows):
     plt = _plt()
-    groups = cells(rows)
+    groups = cells(rows)                                     # the valid rows only
     worlds = sorted({k[0] for k in groups})
     areas = sorted({k[1] for k in groups})
     strategies = strategy_order(k[3] for k in groups)
@@ -79,7 +83,7 @@ def draw_boxplots(rows):
 
 def coverage_cell(rows) -> tuple[str, float] | None:
     """The paper's 6400 m² forest, else the largest forest, else the largest world."""
-    have = {(r["world"], float(r["area_m2"])) for r in rows if r.get("coverage_curve")}
+    have = {(r["world"], float(r["area_m2"])) for r in valid_rows(rows) if r.get("coverage_curve")}
     if not have:
         return None
     return max(have, key=lambda wa: (wa == ("forest", 6400.0), wa[0] == "forest", wa[1]))
@@ -97,6 +101,7 @@ def mean_curve(runs, area_m2: float, step_s: float = 1.0):
 
 def draw_coverage(rows):
     plt = _plt()
+    rows = valid_rows(rows)
     cell = coverage_cell(rows)
     w, a = cell
     groups = {k: v for k, v in cells(r for r in rows if r.get("coverage_curve")).items() if k[:2] == cell}
@@ -125,7 +130,8 @@ def draw_coverage(rows):
 def monitor_run(rows) -> dict | None:
     """One FroShe UAV as the paper shows it: the single-UAV 6400 m² forest if the rows have
     it (else the fewest UAVs, a forest, the largest area), the run of median time."""
-    runs = [r for r in rows if r["strategy"] == "froshe" and r.get("rate_monitor") and r["rate_monitor"]["t_s"]]
+    runs = [r for r in valid_rows(rows) if r["strategy"] == "froshe" and r.get("rate_monitor")
+            and r["rate_monitor"]["t_s"]]
     if not runs:
         return None
     cell = min({(r["vehicles"], r["world"] != "forest", -float(r["area_m2"]), r["world"]) for r in runs})
@@ -172,6 +178,7 @@ def draw_rate_monitor(row):
 def write_figures(rows, out: Path) -> list[str]:
     """Draw what the rows allow into `out`; one line per figure, written or why not."""
     plt = _plt()
+    rows = valid_rows(rows)
     notes = []
     drawn = [("boxplots.png", draw_boxplots, rows if rows else None),
              ("coverage.png", draw_coverage, rows if coverage_cell(rows) else None),

@@ -19,17 +19,24 @@ from importlib import metadata
 from pathlib import Path
 
 CONFIG_FIELDS = ("world", "area_m2", "vehicles", "strategy", "seed", "time_cap_s",
-                 "strategy_params", "explored_target", "airframes", "shape")
-FIELD_DEFAULTS = {"shape": "square"}         # rows written before a field existed
+                 "strategy_params", "explored_target", "airframes", "shape", "frontier_hz",
+                 "frontier_latency_s", "executor")
+# rows written before a field existed
+FIELD_DEFAULTS = {"shape": "square", "frontier_hz": None, "frontier_latency_s": 0.0,
+                  "executor": "carrot"}
 
 
 def grid_configs(worlds, areas, vehicles, strategies, seeds, time_cap_s: float,
                  params: dict[str, dict[str, float]], explored_target: float = 0.99,
-                 airframes=("x500",), shapes=("square",)) -> list[dict]:
-    """Every combination, in grid order (world, shape, area, UAVs, strategy, seed)."""
+                 airframes=("x500",), shapes=("square",), frontier_hz: float | None = None,
+                 frontier_latency_s: float = 0.0, executor: str = "carrot") -> list[dict]:
+    """Every combination, in grid order (world, shape, area, UAVs, strategy, seed); the
+    frontier processor's rate and latency the same for every strategy."""
     return [{"world": w, "area_m2": float(a), "vehicles": int(n), "strategy": s, "seed": int(seed),
              "time_cap_s": float(time_cap_s), "strategy_params": dict(sorted(params.get(s, {}).items())),
-             "explored_target": float(explored_target), "airframes": list(airframes), "shape": shape}
+             "explored_target": float(explored_target), "airframes": list(airframes), "shape": shape,
+             "frontier_hz": frontier_hz, "frontier_latency_s": float(frontier_latency_s),
+             "executor": executor}
             for w, shape, a, n, s, seed in itertools.product(worlds, shapes, areas, vehicles,
                                                              strategies, seeds)]
 
@@ -52,7 +59,11 @@ def label(row: dict) -> str:
     shape = row.get("shape", "square")
     return (f"{row['world']}{'' if shape == 'square' else '-' + shape}-{row['area_m2']:g}-"
             f"{row['vehicles']}UAV-{row['strategy']}-seed{row['seed']}"
-            + "".join(f"-{k}={v:g}" for k, v in (row.get("strategy_params") or {}).items()))
+            + "".join(f"-{k}={v if isinstance(v, str) else format(v, 'g')}"
+                      for k, v in (row.get("strategy_params") or {}).items())
+            + (f"-rf={row['frontier_hz']:g}Hz" if row.get("frontier_hz") else "")
+            + (f"-latency={row['frontier_latency_s']:g}s" if row.get("frontier_latency_s") else "")
+            + (f"-{row['executor']}" if row.get("executor", "carrot") != "carrot" else ""))
 
 
 SOFTWARE = ("froshe_flight", "missions", "ground_station", "vehicle_models", "benchmarks", "pyproject.toml")
@@ -86,7 +97,10 @@ def explore_options(config: dict, out: Path):
                           strategy=config["strategy"], seed=config["seed"], out=Path(out),
                           time_cap_s=config["time_cap_s"], explored_target=config["explored_target"],
                           airframes=tuple(config["airframes"]), progress=False,
-                          strategy_params=config["strategy_params"] or None)
+                          strategy_params=config["strategy_params"] or None,
+                          frontier_hz=config.get("frontier_hz"),
+                          frontier_latency_s=config.get("frontier_latency_s", 0.0),
+                          executor=config.get("executor", "carrot"))
 
 
 _stop_event = None                          # in a local worker process: the grid's stop request
@@ -122,7 +136,9 @@ def run_one(config: dict) -> dict:
     t = fleet["exploration_time_s"]
     return {**{k: config[k] for k in CONFIG_FIELDS}, "version": software_version(),
             "exploration_time_s": t if t is not None else config["time_cap_s"],
-            "completed": t is not None, "status": rec["status"], "reason": rec["reason"],
+            "completed": t is not None and rec.get("valid", True), "status": rec["status"],
+            "reason": rec["reason"], "valid": rec.get("valid", True),
+            "vehicles_explored": [v.get("explored", True) for v in rec["vehicles"]],
             "interrupted": rec["interrupted"], "coverage": truth["coverage_reachable"],
             "explored_fraction": fleet["explored_fraction"], "sim_time_s": fleet["sim_time_s"],
             "collisions": truth["collisions"],
@@ -133,6 +149,7 @@ def run_one(config: dict) -> dict:
             "all_landed_disarmed": all(v["landed_at_end"] and not v["armed_at_end"] for v in rec["vehicles"]),
             "path_length_m": [v["path_length_m"] for v in rec["vehicles"]],
             "vehicle_figures": [v["figures"] for v in rec["vehicles"]],
+            "target_reversals": [v["target_reversals"] for v in rec["vehicles"]],
             "map_redundancy": fleet["map_redundancy"],
             "coverage_curve": fleet["coverage_curve"],
             "mode_switches": [v.get("mode_switches", []) for v in rec["vehicles"]],

@@ -8,7 +8,8 @@ Every run is `froshe explore` (JSBSim + EKF + emulated PX4 + missions + ground s
 lockstep), seeded, so a run is the same bit for bit on any worker. Each finished run is one
 line of OUT/results.jsonl, written as it finishes; the same command again skips the runs
 already there (for this software version) and runs the rest. At the end: OUT/boxplots.png,
-coverage.png, rate_monitor.png and table.md, from the rows of the selection.
+coverage.png, rate_monitor.png and table.md, from the rows of the selection (runs in
+which a vehicle took no part are invalid: left out, and listed in table.md).
 `--set froshe.lambda_d=0.8` style overrides serve the tuning sweeps (part of each run's
 configuration). `--plot FILES` only redraws from saved rows (results.jsonl, or the
 results.json files of earlier versions).
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -70,7 +72,14 @@ def build_parser(prog: str = "froshe bench paper") -> argparse.ArgumentParser:
     ap.add_argument("--time-cap", type=_positive(float), default=3600.0,
                     help="simulated seconds; a run that has not finished counts at the cap (default: 3600)")
     ap.add_argument("--set", action="append", default=[], metavar="STRATEGY.PARAM=VALUE",
-                    help="strategy parameter override, repeatable")
+                    help="strategy parameter override, repeatable (a number, true/false, or a "
+                         "named option, e.g. froshe.allocation=greedy)")
+    ap.add_argument("--frontier-hz", type=_positive(float), default=None,
+                    help="frontier processor rate, every strategy alike (default: FroShe's r_f, 1 Hz)")
+    ap.add_argument("--frontier-latency", type=_non_negative, default=0.0,
+                    help="seconds from a map to its frontiers reaching the strategy (default: 0)")
+    ap.add_argument("--executor", choices=("carrot", "goto"), default="carrot",
+                    help="how targets are flown, every strategy alike (default: carrot)")
     ap.add_argument("--out", default="out/paper", help="results and figures folder (default: out/paper)")
     ap.add_argument("--workers", "--jobs", type=_positive(int), default=None,
                     help="local worker processes (default: all cores)")
@@ -82,6 +91,23 @@ def build_parser(prog: str = "froshe bench paper") -> argparse.ArgumentParser:
                     help="only redraw: the figures and table of saved results.jsonl / results.json files")
     ap.add_argument("--json", default=None, help="also write the table's numbers to this file")
     return ap
+
+
+def _value(text: str):
+    """A --set value: a number, true / false, or the name of an option."""
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
 
 
 def parse_sets(items: list[str], strategies: list[str]) -> dict[str, dict[str, float]]:
@@ -97,7 +123,7 @@ def parse_sets(items: list[str], strategies: list[str]) -> dict[str, dict[str, f
                 raise ValueError("expected STRATEGY.PARAM=VALUE")
             if strat not in strategies:
                 raise ValueError(f"{strat!r} is not among --strategies {' '.join(strategies)}")
-            out.setdefault(strat, {})[name] = float(value)
+            out.setdefault(strat, {})[name] = _value(value)
             make_strategy(strat, 1, **out[strat])                       # refuses unknown names
         except (ValueError, TypeError) as exc:
             raise ValueError(f"--set {item}: {exc}") from exc
@@ -139,7 +165,7 @@ def plan(rows, configs, version: str, any_version: bool) -> tuple[list[dict], li
 
 def write_outputs(rows, out: Path, json_path: str | None) -> None:
     from benchmarks.figures import write_figures
-    from benchmarks.table import console_table, markdown, summarise
+    from benchmarks.table import console_table, headline_line, markdown, summarise
 
     if not rows:
         print("no finished runs in this selection: nothing to draw")
@@ -147,11 +173,11 @@ def write_outputs(rows, out: Path, json_path: str | None) -> None:
     summary = summarise(rows)
     print("\n" + console_table(summary))
     (out / "table.md").write_text(markdown(summary, _versions(rows)))
-    h = summary["headline"]
-    if h:
-        print(f"\nFroShe, {h['vehicles']} UAV(s), mean of {len(h['cells'])} world/area cells: "
-              f"{h['vs_next_best_pct']:+.1f} % against the next best, {h['vs_others_pct']:+.1f} % "
-              f"against the others (paper, 3 UAVs: -20 % / -25 %)")
+    if summary["invalid"]:
+        print(f"\n{len(summary['invalid'])} invalid rows (a vehicle took no part): not counted, listed in table.md")
+    line = headline_line(summary["headline"])
+    if line:
+        print("\n" + line)
     for line in write_figures(rows, out) + [f"table.md: {out / 'table.md'}"]:
         print(line)
     if json_path:
@@ -202,7 +228,8 @@ def main(argv: list[str] | None = None, prog: str = "froshe bench paper") -> int
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     configs = grid_configs(args.worlds, args.areas, args.vehicles, args.strategies, seeds,
-                           args.time_cap, sets, shapes=args.shapes)
+                           args.time_cap, sets, shapes=args.shapes, frontier_hz=args.frontier_hz,
+                           frontier_latency_s=args.frontier_latency, executor=args.executor)
     try:                                           # every world checked before anything flies
         for w, sh, a, n in dict.fromkeys((c["world"], c["shape"], c["area_m2"], c["vehicles"])
                                          for c in configs):

@@ -3,6 +3,11 @@
 A crash loses at most the runs in flight. A last line cut short by one (no newline, or not
 JSON) is reported, moved to `<file>.rejected` and its run is run again; a bad line anywhere
 else is reported and left where it is. One writer at a time (an exclusive lock).
+
+`invalid_reason(row)` says whether a row is a result of its cell at all: a run in which a
+vehicle took no part (it never took off properly, never explored) is a run with fewer UAVs
+than its cell says, whatever its `completed` says. The tables and figures leave such rows
+out and list them.
 """
 from __future__ import annotations
 
@@ -12,6 +17,64 @@ import os
 from pathlib import Path
 
 from benchmarks.grid import CONFIG_FIELDS, FIELD_DEFAULTS
+
+
+def _vehicles(indices: list[int]) -> str:
+    return ("vehicle " if len(indices) == 1 else "vehicles ") + ", ".join(map(str, indices))
+
+
+def participation_recorded(row: dict) -> bool:
+    """Whether the row says which vehicles took part: the simulator's `valid` /
+    `vehicles_explored`, or (older rows) the per-vehicle `vehicle_figures`."""
+    return any(k in row for k in ("valid", "vehicles_explored", "vehicle_figures")) or row.get("status") == "invalid"
+
+
+def invalid_reason(row: dict) -> str | None:
+    """Why this row is not a result of its cell (world, area, UAVs, strategy), or None.
+
+    Rows that carry the simulator's `vehicles_explored` are judged by it; older rows: a
+    vehicle took part iff its `vehicle_figures[i]["explore_s"]` > 0; a row marked `"valid":
+    false` or `"status": "invalid"` (by the run, or re-read) is invalid in any case. Any row: one `path_length_m` per vehicle. Rows with
+    none of these fields (the earliest files) cannot be judged and count as valid."""
+    n = int(row["vehicles"])
+    reasons = []
+    explored, figures = row.get("vehicles_explored"), row.get("vehicle_figures")
+    if explored is not None:
+        if len(explored) != n:
+            reasons.append(f"vehicles_explored has {len(explored)} entries for {n} vehicles")
+        idle = [i for i, took_part in enumerate(explored) if not took_part]
+        if idle:
+            reasons.append(f"{_vehicles(idle)} took no part (vehicles_explored)")
+    elif figures is not None:
+        if len(figures) != n:
+            reasons.append(f"vehicle_figures has {len(figures)} entries for {n} vehicles")
+        idle = [i for i, f in enumerate(figures) if not ((f or {}).get("explore_s") or 0) > 0]
+        if idle:
+            reasons.append(f"{_vehicles(idle)} never explored (explore_s 0)")
+    if not reasons and (row.get("valid") is False or row.get("status") == "invalid"):
+        reasons.append("marked invalid by the run" + (f": {row['reason']}" if row.get("reason") else ""))
+    paths = row.get("path_length_m")
+    if paths is not None and len(paths) != n:
+        reasons.append(f"path_length_m has {len(paths)} entries for {n} vehicles")
+    return "; ".join(reasons) or None
+
+
+def split_rows(rows) -> tuple[list[dict], list[tuple[dict, str]], int]:
+    """The valid rows, the invalid ones with their reasons, and how many interrupted rows
+    (runs stopped by the grid: not results, normally never written) were left out."""
+    valid, invalid, interrupted = [], [], 0
+    for r in rows:
+        if r.get("interrupted"):
+            interrupted += 1
+        elif (reason := invalid_reason(r)) is not None:
+            invalid.append((r, reason))
+        else:
+            valid.append(r)
+    return valid, invalid, interrupted
+
+
+def valid_rows(rows) -> list[dict]:
+    return split_rows(rows)[0]
 
 
 class ResultsFileBusy(RuntimeError):

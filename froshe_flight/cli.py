@@ -14,7 +14,7 @@ from pathlib import Path
 from froshe_flight.errors import FlightCoreError
 from froshe_flight.sim.world import MAX_AREA_M2, MIN_AREA_M2, ORIGIN_LIMITS
 
-EXIT_COMPLETED, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
+EXIT_COMPLETED, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_INVALID = 0, 2, 3, 4
 EPILOG = """exit status:
   0    completed (explore/gs: the explored target reached, every vehicle landed)
   1    an unexpected failure (a bug; the traceback says where)
@@ -23,6 +23,8 @@ EPILOG = """exit status:
   3    ran but did not complete (time cap, abort, lost link, a vehicle that never
        connected or ended in the air or armed, a scripted flight that timed out); the
        reason is printed and in the record
+  4    invalid (explore/gs): a vehicle took no part in the exploration (e.g. its take-off
+       failed), so the run is one of a smaller fleet; the record says which and why
   130  interrupted by SIGINT (Ctrl-C), 143 by SIGTERM: the vehicles were landed (or, after
        a second signal, left to their failsafe) and the partial record is marked
        "interrupted": true"""
@@ -141,10 +143,13 @@ def _page_error(exc) -> UsageError:
 
 
 def _outcome_code(record: dict) -> int:
-    """0 completed; 128 + signal when a signal interrupted it; 3 when it ran but did not complete."""
+    """0 completed; 128 + signal when a signal interrupted it; 4 invalid (a vehicle took no
+    part); 3 when it ran but did not complete."""
     import signal
     if record["completed"]:
         return EXIT_COMPLETED
+    if record.get("status") == "invalid":
+        return EXIT_INVALID
     sig = record.get("signal")
     return 128 + signal.Signals[sig].value if sig in signal.Signals.__members__ else EXIT_INCOMPLETE
 
@@ -215,7 +220,9 @@ def _explore(args: argparse.Namespace) -> int:
     opt = ExploreOptions(world=args.world, area_m2=args.area, shape=args.shape, vehicles=args.vehicles,
                          strategy=args.strategy, seed=args.seed, out=out,
                          tlogs=args.tlogs, time_cap_s=args.time_cap, airframes=tuple(args.airframe.split(",")),
-                         web=web, pace=pace or None, terminal=sys.stdin if sys.stdin.isatty() else None)
+                         web=web, pace=pace or None, terminal=sys.stdin if sys.stdin.isatty() else None,
+                         frontier_hz=args.frontier_hz, frontier_latency_s=args.frontier_latency,
+                         executor=args.executor)
     world = prepare_world(opt)
     _out_dir(opt.out, "--out")
     json_path = _out_file(args.json, "--json") if args.json else None
@@ -495,6 +502,14 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--airframe", default="x500", help="airframe, or a comma list per vehicle")
     ex.add_argument("--seed", type=_SEED, default=0, help="seeds the world, the noise and the strategy")
     ex.add_argument("--time-cap", type=_POSITIVE, default=3600.0, help="simulated seconds")
+    ex.add_argument("--frontier-hz", type=_number(float, 0, strict=True, high=50.0, unit=" Hz"),
+                    default=None, help="frontier processor rate, every strategy alike "
+                                       "(default: FroShe's r_f, 1 Hz)")
+    ex.add_argument("--frontier-latency", type=_number(float, 0, high=60.0, unit=" s"), default=0.0,
+                    help="how late each frontier set reaches the strategy (a 3-D mapping stack's delay)")
+    ex.add_argument("--executor", choices=("carrot", "goto"), default="carrot",
+                    help="how targets are flown: carrot (through them, replaced at once) or goto "
+                         "(each flown to rest, as MRS's trajectory execution, then the next)")
     ex.add_argument("--out", default=None,
                     help="output folder (default: out/explore/WORLD-AREA-STRATEGY-Nuav-sSEED, e.g. "
                          "out/explore/forest-1600-froshe-3uav-s0, with -2, -3 ... added when it "

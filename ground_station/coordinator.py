@@ -44,11 +44,23 @@ IDLE = (State.DONE, State.LINK_LOST, State.CONNECT)      # states that no longer
 
 
 class Coordinator:
-    def __init__(self, missions, strategy, r_f_hz: float = 1.0, explored_target: float = 0.99,
-                 log=print):
+    def __init__(self, missions, strategy, r_f_hz: float | None = None, explored_target: float = 0.99,
+                 log=print, frontier_latency_s: float = 0.0):
+        """The frontier processor runs every 1 / r_f_hz s (default: the strategy's own r_f,
+        else 1 Hz) and its frontiers reach the strategy `frontier_latency_s` after the map they
+        were extracted from, as a 3-D mapping and frontier stack delays them; the same for
+        every strategy."""
         self.missions = missions
         self.strategy = strategy
+        r_f_hz = r_f_hz or strategy.frontier_hz or 1.0
+        if not (math.isfinite(r_f_hz) and r_f_hz > 0 and math.isfinite(frontier_latency_s)
+                and frontier_latency_s >= 0):
+            raise ValueError(f"frontier processor: rate {r_f_hz} Hz must be > 0 and latency "
+                             f"{frontier_latency_s} s >= 0")
         self.period = 1.0 / r_f_hz
+        self.latency = float(frontier_latency_s)
+        self._in_flight: list = []                    # (due time, map time, map, frontiers)
+        self.frontier_deliveries: list[tuple[float, float]] = []   # (handed over, map time)
         self.target = explored_target
         self.log = log
         self.copies = [m.grid.like() for m in missions]
@@ -102,11 +114,16 @@ class Coordinator:
         return all(s in IDLE for s in states) and (aborted or State.DONE in states)
 
     def step(self, now: float) -> None:
-        if now + 1e-9 < self._next:
+        update = now + 1e-9 >= self._next
+        if update:
+            self._next = now + self.period
+            self._map_update(now)
+        if not self._deliver(now) and not update:
             self._tick(now)
-            return
-        self._next = now + self.period
-        self._next_tick = now + 1.0 / self.strategy.tick_hz if self.strategy.tick_hz else math.inf
+
+    def _map_update(self, now: float) -> None:
+        """Merge the vehicles' deltas into M, follow links and coverage, and start the
+        frontier processor on M (its output due `latency` s later)."""
         for i, m in enumerate(self.missions):
             delta = m.grid.take_delta()
             self.delta_bytes += delta.nbytes
@@ -114,7 +131,7 @@ class Coordinator:
         self.shared = merge(*self.copies)
         for m in self.missions:
             m.shared = self.shared
-        exploring = [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
+        exploring = self._exploring_now()
         for i in sorted(self._exploring - set(exploring)):     # (a lost link is told below)
             m = self.missions[i]
             if m.state not in (State.RETURN, State.DONE, State.LINK_LOST) and self.done_at is None:
@@ -132,7 +149,24 @@ class Coordinator:
             return
         self.frontiers = extract_frontiers(self.shared, min_cells=3)
         self._sample_figures(robots)
-        d = self.strategy.decide(self.shared, self.frontiers, robots, now)
+        self._in_flight.append((now + self.latency, now, self.shared, self.frontiers))
+
+    def _deliver(self, now: float) -> bool:
+        """The newest frontier set now due goes to the strategy (older ones are superseded),
+        with the map it came from and the robots' poses now; True when one did."""
+        due = [f for f in self._in_flight if f[0] <= now + 1e-9]
+        if not due:
+            return False
+        self._in_flight = self._in_flight[len(due):]
+        _, map_t, grid, frontiers = due[-1]
+        exploring = self._exploring_now()
+        robots = self._robots(exploring, now)
+        if not robots:
+            return True
+        self._next_tick = now + 1.0 / self.strategy.tick_hz if self.strategy.tick_hz else math.inf
+        self.frontier_deliveries.append((now, map_t))
+        E = self.shared.explored_fraction()
+        d = self.strategy.decide(grid, frontiers, robots, now)
         self.decision = d
         for i, mode in d.debug.get("modes", {}).items():
             self.mode_time[i][mode] = self.mode_time[i].get(mode, 0.0) + self.period
@@ -147,6 +181,17 @@ class Coordinator:
                 m.finish_requested = True
             else:
                 m.assign(d.targets.get(i), d.onward.get(i, ()))
+        return True
+
+    def frontier_figures(self) -> dict:
+        """The frontier processor as the strategy met it: its period and latency, how many
+        frontier sets it handed over, and the spread of their intervals and ages."""
+        t = np.array([d[0] for d in self.frontier_deliveries])
+        age = t - np.array([d[1] for d in self.frontier_deliveries])
+        gaps = np.diff(t)
+        span = lambda a: [round(float(a.min()), 3), round(float(a.max()), 3)] if len(a) else None
+        return {"period_s": round(self.period, 4), "latency_s": self.latency, "updates": len(t),
+                "interval_s": span(gaps), "age_s": span(age)}
 
     def _tick(self, now: float) -> None:
         """Between frontier updates, at the strategy's own rate: its `advance` with the
@@ -158,7 +203,7 @@ class Coordinator:
         self._next_tick += period
         if self._next_tick <= now:                    # fallen behind (a wall-clock run): no burst
             self._next_tick = now + period
-        exploring = [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
+        exploring = self._exploring_now()
         robots = self._robots(exploring, now)
         d = self.strategy.advance(robots, now) if robots else None
         if d is None:
@@ -167,6 +212,9 @@ class Coordinator:
         for i in exploring:
             if i in d.targets:
                 self.missions[i].assign(d.targets[i], d.onward.get(i, ()))
+
+    def _exploring_now(self) -> list[int]:
+        return [i for i, m in enumerate(self.missions) if m.state == State.EXPLORE]
 
     def _robots(self, exploring: list[int], now: float) -> list[RobotState]:
         return [RobotState(i, self.missions[i].position_map) for i in exploring

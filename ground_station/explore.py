@@ -67,6 +67,9 @@ class ExploreOptions:
     terminal: object = None                 # a text stream of typed operator commands
     web: WebOptions | None = None           # serve the live ground-station page
     pace: float | None = None               # cap the real-time factor (a person watching)
+    frontier_hz: float | None = None        # frontier processor rate (None: the strategy's r_f, else 1 Hz)
+    frontier_latency_s: float = 0.0         # ... and how late its frontiers reach the strategy
+    executor: str = "carrot"                # how targets are flown: carrot, or goto (to rest at each)
 
 
 def _limits(world_spec: str, world) -> dict:
@@ -78,7 +81,8 @@ def _limits(world_spec: str, world) -> dict:
 def _mission_config(opt: ExploreOptions, world, fleet) -> MissionConfig:
     """The environment's limits, and the largest rotor-tip radius of the fleet's airframes."""
     tips = max(unit.vehicle.airframe.tip_radius_m for unit in fleet.units)
-    return MissionConfig(altitude_m=opt.altitude_m, tip_radius_m=tips, **_limits(opt.world, world))
+    return MissionConfig(altitude_m=opt.altitude_m, tip_radius_m=tips, executor=opt.executor,
+                         **_limits(opt.world, world))
 
 
 def run_info(opt: ExploreOptions, world) -> dict:
@@ -143,8 +147,9 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
     strategy = make_strategy(opt.strategy, opt.vehicles, seed=opt.seed, explored_target=opt.explored_target,
                              speed_m_s=cfg.v_max_m_s, accel_m_s2=cfg.a_max_m_s2,
                              **(opt.strategy_params or {}))
-    gs = Coordinator(missions, strategy, explored_target=opt.explored_target,
-                     log=log if opt.progress else (lambda s: None))
+    gs = Coordinator(missions, strategy, opt.frontier_hz, explored_target=opt.explored_target,
+                     log=log if opt.progress else (lambda s: None),
+                     frontier_latency_s=opt.frontier_latency_s)
     run = run_info(opt, world)
     console = OperatorConsole(gs, missions, run, page=page, pace=opt.pace, log=log, terminal=opt.terminal)
     fence = missions[0].geometry.fence                # the missions' own, in world coordinates
@@ -237,6 +242,7 @@ def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, pag
                   "wall_by_part_s": {k: round(v, 2) for k, v in spent.items()}
                   | {"truth_and_pictures": round(wall - sum(spent.values()), 2)},
                   "coverage_curve": gs.coverage_curve, "map_delta_bytes": gs.delta_bytes,
+                  "frontier_processor": gs.frontier_figures(),
                   "links_lost": sorted(gs.lost), "link_events": gs.link_events, "aborted": aborted,
                   "alerts": console.alerts, "operator_commands": console.commands},
         "truth": {"coverage_reachable": round(truth_coverage(gs.shared, reachable), 4),

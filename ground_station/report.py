@@ -63,16 +63,22 @@ def begin_record(out: Path, header: dict) -> None:
 
 def conclude(record: dict, stop_reason: str | None, interrupted: bool, signal_name: str | None,
              target: float) -> dict:
-    """Add `completed`, `interrupted`, `status` and `reason` to a finished record: completed
-    means the explored target was reached and every vehicle connected, finished and landed
-    (on the ground and disarmed, where the simulation knows). The reason also names every
-    autopilot failsafe a vehicle met, and what its mission did about it."""
+    """Add `valid`, `completed`, `interrupted`, `status` and `reason` to a finished record:
+    completed means the explored target was reached and every vehicle connected, explored,
+    finished and landed (on the ground and disarmed, where the simulation knows). `valid`:
+    every vehicle explored; a run in which some did and one never did is `invalid`, a run of
+    a smaller fleet and never a result of this one. The reason also names every autopilot failsafe a vehicle met, and
+    what its mission did about it."""
     f = record["fleet"]
     bad = problems(record, target, stop_reason)
     notes = [n for v in record["vehicles"] if (n := _failsafe_note(v))]
+    took_part = [v.get("explored", True) for v in record["vehicles"]]
+    record["valid"] = all(took_part)
     record["completed"] = not bad
     record["interrupted"] = interrupted
-    record["status"] = "completed" if not bad else "interrupted" if interrupted else "incomplete"
+    # invalid: a smaller fleet explored; a run stopped before any vehicle explored is incomplete
+    record["status"] = "completed" if not bad else "interrupted" if interrupted else \
+        "invalid" if any(took_part) and not all(took_part) else "incomplete"
     record["reason"] = "; ".join((bad or [f"explored {100 * f['explored_fraction']:.1f} % in "
                                           f"{f['exploration_time_s']} s"]) + notes)
     if signal_name:
@@ -92,6 +98,8 @@ def problems(record: dict, target: float = 0.99, stop_reason: str | None = None)
         i, state, end = v["vehicle"], v["final_state"], _end_of(v)
         if v.get("link") == "waiting":
             what = "never connected"
+        elif not v.get("explored", True):
+            what = f"took no part in the exploration ({v.get('outcome') or 'ended in ' + state})"
         elif state == "link_lost":
             what = "link lost (left to its failsafe)"
         elif state != "done" or end:
@@ -139,9 +147,13 @@ def vehicle_entries(missions, mode_time, role_switches: dict | None = None,
                     "mode_time_s": {k: round(v, 1) for k, v in mode_time[i].items()},
                     "setpoints": r.setpoints, "scans": r.scans, "transitions": r.transitions,
                     "final_state": m.state.value, "outcome": r.outcome, "failsafes": r.failsafes,
+                    "explored": any(to == "explore" for _, _, to, _ in r.transitions),
+                    "target_reversals": r.target_reversals,
                     "link": m.link_state(m.link.now_s())})
         if figures is not None:
             out[-1]["figures"] = figures[i].as_dict(r.explore_path_m)
+        if r.goals:
+            out[-1]["goals"] = r.goals
         if r.pilot:
             out[-1]["pilot"] = {**r.pilot, "withheld": m.link.withheld}
         if role_switches and i in role_switches:

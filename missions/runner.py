@@ -140,6 +140,8 @@ class MissionConfig:
     scan_lost_s: float = 10.0               # ... and this long: land where it is
     envelope_on_vehicle: bool = False       # preflight put (and read back) the parameters it
                                             # would set: it sets none (froshe gs)
+    executor: str = "carrot"                # "carrot": targets flown through, replaced at once;
+                                            # "goto": each flown to rest there (MRS's goto), then the next
 
     @property
     def brake_m(self) -> float:
@@ -160,6 +162,8 @@ class MissionRecord:
     failsafes: list = field(default_factory=list)      # (time, mode, PX4's last warning, action)
     pilot: dict = field(default_factory=dict)          # when and in which mode a pilot took over
     outcome: str = ""
+    goals: dict = field(default_factory=dict)          # goto executor: why each goal ended
+    target_reversals: int = 0                          # new targets behind the vehicle (> 90 deg)
 
 
 def mission_area(area_latlon, obstacles_latlon, origin: GeoOrigin, config: MissionConfig) -> Area:
@@ -200,6 +204,7 @@ class Mission:
         self.record = MissionRecord(vehicle)
         self.builder: MapBuilder | None = None
         self.guard: SetpointGuard | None = None
+        self._takeoff_seen = False            # PX4 reported its Takeoff mode since we asked
         self.offset = (0.0, 0.0)              # vehicle local -> map frame
         self.pos = None                       # local NED
         self.vel_xy = (0.0, 0.0)              # local NED, horizontal
@@ -211,6 +216,8 @@ class Mission:
         self._arm_sent = False                # the mission asked to arm (else an armed vehicle is a pilot's)
         self.target: tuple[float, float] | None = None
         self.onward: tuple = ()               # waypoints after the target, flown through
+        self._queued_goal = None              # goto executor: the newest target, until at rest
+        self._goal_due_s = math.inf           # ... or until the current goal is overdue
         self.last_heard_s = -math.inf         # any message from the vehicle
         self.last_heartbeat_s = -math.inf     # its autopilot's HEARTBEAT: the link state
         self._outage_end_s = -math.inf        # when the vehicle was heard again after a silence
@@ -331,7 +338,13 @@ class Mission:
             n, e, _ = self.map_origin.to_ned(math.radians(o.lat_deg), math.radians(o.lon_deg), o.alt_m)
             self.offset, self.ekf_origin, self.origin_seen = (n, e), o, True
         elif t == "HOME_POSITION":
+            # PX4 sets home again at arming (the estimate's height has moved since boot): the
+            # band, the guard and the map all follow the home PX4 reports now
             self.home = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3, m.z)
+            if self.guard is not None:
+                self.guard.ground = m.z
+            if self.builder is not None:
+                self.builder.ground_down_m = m.z
         elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and self._fence_items is not None:
             if m.seq < len(self._fence_items):
                 self.link.send(self._fence_items[m.seq])
@@ -491,8 +504,10 @@ class Mission:
         r = self.cmd.result(M.MAV_CMD_COMPONENT_ARM_DISARM)
         if self.armed:
             self.cmd.results.pop(M.MAV_CMD_COMPONENT_ARM_DISARM, None)
-            alt = self.home[2] + self.cfg.altitude_m
-            self.cmd.send(M.MAV_CMD_NAV_TAKEOFF, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, alt)
+            # NaN altitude: home + MIS_TAKEOFF_ALT, home as PX4 set it at arming (MAVSDK's
+            # takeoff); an AMSL figure from the home reported before arming could be 0.4 m off
+            self.cmd.send(M.MAV_CMD_NAV_TAKEOFF, *(math.nan,) * 7)
+            self._takeoff_seen = False
             self._expect(TAKEOFF_MODE, HOLD_MODE)
             self._go(State.TAKEOFF, f"armed, take off to {self.cfg.altitude_m} m")
         elif r is None and M.MAV_CMD_COMPONENT_ARM_DISARM not in self.cmd.pending:
@@ -507,10 +522,13 @@ class Mission:
         if not self.armed and self.in_state_s() > 3.0:
             self._go(State.DONE, "disarmed during take-off")
             return
-        if abs(self.height_m - self.cfg.altitude_m) < 0.3 and self.custom_mode == HOLD_MODE:
+        # done when PX4 says so: Takeoff hands over to Hold at whatever height its own
+        # acceptance (NAV_MC_ALT_RAD) left the vehicle; OFFBOARD climbs on to the band's altitude
+        self._takeoff_seen |= self.custom_mode == TAKEOFF_MODE
+        if self.custom_mode == HOLD_MODE and (self._takeoff_seen or self.height_m >= self.cfg.band_m[0]):
             self.guard.reset_to(self.pos)
             self._hold = tuple(self.pos)
-            self._go(State.PRESTREAM, "at altitude")
+            self._go(State.PRESTREAM, f"take-off done by PX4 at {self.height_m:.2f} m")
         elif self.in_state_s() > 60.0:
             self._abort("take-off timed out")
 
@@ -529,9 +547,17 @@ class Mission:
         self._next_sp = max(self._next_sp + 1.0 / SETPOINT_HZ, now)
         return True
 
+    def _climb(self) -> tuple:
+        """The hold setpoint moved one tick (v_z / SETPOINT_HZ) towards the band's altitude:
+        the climb from where PX4's take-off ended, flown in OFFBOARD."""
+        x, y, z = self._hold
+        step = self.cfg.v_z_m_s / SETPOINT_HZ
+        self._hold = (x, y, z + max(-step, min(step, self.home[3] - self.cfg.altitude_m - z)))
+        return self._hold
+
     def _s_prestream(self, now):
         if self._tick_setpoint(now):
-            self._stream(self._hold)
+            self._stream(self._climb())
         if self.in_state_s() >= 1.0:
             self.cmd.send(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
             self._expect(OFFBOARD_MODE)
@@ -539,7 +565,7 @@ class Mission:
 
     def _s_offboard(self, now):
         if self._tick_setpoint(now):
-            self._stream(self._hold)
+            self._stream(self._climb())
         if self.custom_mode == OFFBOARD_MODE:
             self._go(State.EXPLORE, "OFFBOARD in heartbeat")
         elif self.cmd.result(M.MAV_CMD_DO_SET_MODE) not in (None, M.MAV_RESULT_ACCEPTED) or self.in_state_s() > 5:
@@ -553,6 +579,9 @@ class Mission:
         `onward`: waypoints to fly on to after it, through the target without stopping. When
         the new route is the old one less the waypoint just passed, the path flown already
         runs on through it and is kept."""
+        if self.cfg.executor == "goto":
+            self._queued_goal = target_map_xy
+            return
         if target_map_xy is None:
             self.target, self.onward = None, ()
             return
@@ -563,9 +592,21 @@ class Mission:
             return len(a) == len(b) and all(math.dist(p, q) <= 0.5 for p, q in zip(a, b))
         if same(new, old):
             return
+        self._note_reversal(new[0])
         self.target, self.onward = new[0], new[1:]
         if not same(new, old[1:]):
             self._last_plan = -math.inf
+
+    def _note_reversal(self, new) -> None:
+        """Count a new target that lies more than 90 degrees off the way to the old one, both
+        over a metre away: the vehicle turns back (a figure of how steady a strategy is)."""
+        here, old = self.position_map, self.target
+        if here is None or old is None:
+            return
+        a = (old[0] - here[0], old[1] - here[1])
+        b = (new[0] - here[0], new[1] - here[1])
+        if math.hypot(*a) > 1.0 and math.hypot(*b) > 1.0 and a[0] * b[0] + a[1] * b[1] < 0:
+            self.record.target_reversals += 1
 
     def _setpoint_map(self):
         """The last setpoint sent, in the map frame (None before the first)."""
@@ -593,7 +634,7 @@ class Mission:
                 self.follower.set_path(path)
         if self._tick_setpoint(now):
             if not self.follower.path:
-                self._stream(self._hold)
+                self._stream(self._climb())
                 return
             (x, y), (vx, vy), (ax, ay) = self.follower.step(1.0 / SETPOINT_HZ)
             z = self.home[3] - self.cfg.altitude_m
@@ -678,6 +719,7 @@ class Mission:
                 self._fence_sent = False
                 self._go(State.WAIT_HEALTH, f"{why}; disarmed: arm and take off again")
         elif was in (State.ARM, State.TAKEOFF):
+            self._takeoff_seen = False
             self._expect(TAKEOFF_MODE, HOLD_MODE)
             self._go(State.TAKEOFF, f"{why}; taking off")
         elif was in (State.LAND, State.ABORT):
@@ -687,7 +729,7 @@ class Mission:
             self._go(State.RECOVER, f"{why}; on to the recovery point")
         else:                                        # airborne: take back OFFBOARD control
             self.guard.reset_to(self.pos)
-            self._hold = (self.pos[0], self.pos[1], self.home[3] - self.cfg.altitude_m)
+            self._hold = tuple(self.pos)
             self._go(State.PRESTREAM, f"{why}; airborne: taking back OFFBOARD control")
 
     def _guards(self, now) -> bool:
@@ -732,7 +774,30 @@ class Mission:
         if self.finish_requested:
             self._go_home("exploration complete")
             return
+        if self.cfg.executor == "goto":
+            self._next_goal(now)
         self._follow(now, self.target, self.cfg.replan_s, self.onward)
+
+    def _next_goal(self, now) -> None:
+        """The goto executor: the goal flown now stays until the vehicle rests on it (within
+        0.5 m, under 0.2 m/s), no path to it was found, or it is overdue (10 s + twice its
+        distance at v_max); then the strategy's newest target becomes the goal."""
+        goal = self._queued_goal
+        if self.target is not None and self.position_map is not None:
+            at_rest = math.dist(self.position_map, self.target) < 0.5 and \
+                math.hypot(*self.vel_xy) < 0.2 and self.follower.finished
+            if not (at_rest or not self._planned or now > self._goal_due_s):
+                return
+        if goal is None or (self.target is not None and math.dist(goal, self.target) <= 0.5):
+            return
+        if self.target is not None:
+            why = "at_rest" if at_rest else "no_path" if not self._planned else "overdue"
+            self.record.goals[why] = self.record.goals.get(why, 0) + 1
+        self._note_reversal(goal)
+        self.target, self.onward = tuple(goal), ()
+        self._last_plan = -math.inf
+        d = math.dist(self.position_map, goal) if self.position_map is not None else 0.0
+        self._goal_due_s = now + 10.0 + 2.0 * d / self.cfg.v_max_m_s
 
     def home_local_xy(self):
         o = self.ekf_origin

@@ -16,16 +16,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from benchmarks import figures
 from benchmarks.grid import run_key, software_version
 from benchmarks.paper import _versions, main
-from benchmarks.results import read_rows
-from benchmarks.table import markdown, summarise
+from benchmarks.results import invalid_reason, read_rows
+from benchmarks.table import markdown, paired_change_interval, summarise, wilcoxon_p
 
 ROOT = Path(__file__).resolve().parents[1]
-# four seeded runs of the smallest world the paper uses; about 2 s each here
-GRID = ["--worlds", "grass", "--areas", "1600", "--vehicles", "1", "--strategies", "froshe", "greedy",
+# four seeded runs of a small grass world (400 m², 1 UAV): a few simulated seconds each
+GRID = ["--worlds", "grass", "--areas", "400", "--vehicles", "1", "--strategies", "froshe", "greedy",
         "--seeds", "0", "1", "--time-cap", "300"]
 
 
@@ -81,7 +82,7 @@ def test_killed_grid_resumes_and_runs_only_the_rest(local, tmp_path, capsys):
     assert main(GRID + ["--workers", "1", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr()
     assert f"{done} of 4 runs already in" in printed.out and f"running the other {4 - done}" in printed.out
-    assert printed.err.count("] grass-1600-1UAV") == 4 - done            # one progress line per run
+    assert printed.err.count("] grass-400-1UAV") == 4 - done            # one progress line per run
     assert results.read_bytes().startswith(kept)                          # kept as written
     assert _by_run(_rows(tmp_path)) == _by_run(_rows(local))
 
@@ -133,14 +134,14 @@ def test_a_lost_local_worker_s_run_is_run_again(local, tmp_path, capsys):
         time.sleep(0.05)
     bench.join(120)
     assert result["rc"] == 0
-    assert "worker lost during grass-1600-1UAV-froshe-seed0: run again (attempt 2 of 3)" in capsys.readouterr().err
+    assert "worker lost during grass-400-1UAV-froshe-seed0: run again (attempt 2 of 3)" in capsys.readouterr().err
     rows = _rows(tmp_path)
     assert len(rows) == 2
     assert _by_run(rows).items() <= _by_run(_rows(local)).items()       # the rerun is the same run
 
 
 def _table_rows(md: str) -> dict[str, list[str]]:
-    return {cells[3]: cells for line in md.splitlines() if line.startswith("| grass | 1600 | 1 |")
+    return {cells[3]: cells for line in md.split("\n## ")[0].splitlines() if line.startswith("| grass | 400 | 1 |")
             for cells in [[c.strip() for c in line.strip("|").split("|")]]}
 
 
@@ -150,24 +151,36 @@ def test_figures_and_table_are_the_rows_numbers(local):
              for s in ("froshe", "greedy")}
     mean = {s: statistics.fmean(t) for s, t in times.items()}
     change = 100 * (mean["greedy"] - mean["froshe"]) / mean["froshe"]
-    t_star = (1600 - math.pi * 10 ** 2) / (1 * 2 * 10 * 4.0)          # grass: v_max 4 m/s, L 10 m
+    t_star = (400 - math.pi * 10 ** 2) / (1 * 2 * 10 * 4.0)          # grass: v_max 4 m/s, L 10 m
 
     table = _table_rows((local / "table.md").read_text())
     for s in ("froshe", "greedy"):
-        runs, completed, mean_std, median, delta, ts, ratio = table[s][4:]
-        assert (runs, completed) == ("2", "2")
+        runs, invalid, completed, mean_std, median, ts, ratio = table[s][4:]
+        assert (runs, invalid, completed) == ("2", "0", "2")
         assert mean_std == f"{mean[s]:.1f} ± {statistics.stdev(times[s]):.1f}"
         assert median == f"{statistics.median(times[s]):.1f}"
         assert ts == f"{t_star:.1f}" and ratio == f"{mean[s] / t_star:.2f}"
-    assert table["froshe"][8] == "–" and table["greedy"][8] == f"{change:+.1f} %"
-    headline = 100 * (mean["froshe"] - mean["greedy"]) / mean["greedy"]
     md = (local / "table.md").read_text()
-    assert f"| **mean of 1 cells** | | | | | **{headline:+.1f} %** | **{headline:+.1f} %** |" in md
-    assert "*-20 %*" in md and "*-25 %*" in md
+    assert "## Invalid runs (not counted)\n\nNone: in every row each vehicle took part.\n" in md
+    headline = 100 * (mean["froshe"] - mean["greedy"]) / mean["greedy"]        # seeds 0 and 1 both
+    p = stats.wilcoxon(np.array(times["froshe"]) - np.array(times["greedy"])).pvalue
+    hl = {c[2]: c for line in md.split("### 1 UAV\n")[1].splitlines() if line.startswith("| grass | 400 |")
+          for c in [[x.strip() for x in line.strip("|").split("|")]]}
+    for label in ("greedy", "**best: greedy** (of greedy)"):
+        assert hl[label][3:7] == ["2", f"{mean['froshe']:.1f}", f"{mean['greedy']:.1f}", f"{headline:+.1f} %"]
+        assert hl[label][8] == (f"{p:.3f}" if np.any(np.array(times["froshe"]) != np.array(times["greedy"])) else "–")
+        lo, hi = (float(x) for x in hl[label][7].removesuffix(" %").strip("[]").split(", "))
+        assert lo <= round(headline, 1) <= hi
+    for label in ("fame", "burgard2005"):
+        assert hl[label][3] == "not flown"
+    assert f"of FroShe's mean / the best baseline's mean, 1 UAV: {mean['froshe'] / mean['greedy']:.3f}, " in md
+    assert "(The paper's claim is for 3 UAVs.) Best of the baselines flown: fame not flown in 1 of 1 cells, " \
+        "burgard2005 not flown in 1 of 1 cells." in md
     n, done = len(rows), sum(r["completed"] for r in rows)
     landed = sum(r["all_landed_disarmed"] for r in rows)
-    assert md.split("## Safety, on the simulation's truth\n\n")[1].splitlines()[2:] == [
+    assert md.split("## Safety, on the simulation's truth\n\n")[1].splitlines()[4:] == [
         f"| runs completed | {done} of {n} |",
+        "| invalid runs (a vehicle took no part; not counted above) | 0 |",
         f"| trunk contacts (within the rotor-tip radius) | {sum(r['collisions'] for r in rows)} |",
         "| closest approach to a trunk | no trunks |",                                  # grass
         f"| furthest outside the fence | {max(r['fence_excursion_m'] for r in rows):.2f} m |",
@@ -176,7 +189,8 @@ def test_figures_and_table_are_the_rows_numbers(local):
         f"| runs whose vehicles all landed and disarmed | {landed} of {n} |",
         f"| lowest coverage of the reachable free area | {100 * min(r['coverage'] for r in rows):.1f} % |"]
     summary = json.loads((local / "summary.json").read_text())
-    assert summary["headline"]["vs_next_best_pct"] == pytest.approx(headline)
+    (group,) = summary["headline"]["groups"]
+    assert group["mean_ratio_to_best"] == pytest.approx(mean["froshe"] / mean["greedy"])
     assert [c["mean_s"] for c in summary["cells"]] == pytest.approx([mean["froshe"], mean["greedy"]])
 
     for name in ("boxplots.png", "coverage.png", "rate_monitor.png"):
@@ -187,16 +201,16 @@ def test_figures_and_table_are_the_rows_numbers(local):
 
     box = drawn(figures.draw_boxplots(rows))
     for s in ("froshe", "greedy"):
-        assert box[f"median|grass|1600|1|{s}"].get_ydata()[0] == pytest.approx(statistics.median(times[s]))
-    assert box["change|grass|1600|1|greedy"].get_text() == f"{change:+.0f}%"
-    assert "change|grass|1600|1|froshe" not in box
+        assert box[f"median|grass|400|1|{s}"].get_ydata()[0] == pytest.approx(statistics.median(times[s]))
+    assert box["change|grass|400|1|greedy"].get_text() == f"{change:+.0f}%"
+    assert "change|grass|400|1|froshe" not in box
 
     cov = drawn(figures.draw_coverage(rows))
     for s in ("froshe", "greedy"):                           # greedy: the only, so the best, baseline
         curves = [np.array(r["coverage_curve"]) for r in rows if r["strategy"] == s]
         end = max(c[-1, 0] - c[0, 0] for c in curves)
         t = np.arange(0.0, end + 1.0)
-        expected = np.mean([np.interp(t, c[:, 0] - c[0, 0], 1600 * c[:, 1]) for c in curves], axis=0)
+        expected = np.mean([np.interp(t, c[:, 0] - c[0, 0], 400 * c[:, 1]) for c in curves], axis=0)
         assert np.allclose(cov[f"coverage|1|{s}"].get_ydata(), expected)
 
     froshe = sorted((r for r in rows if r["strategy"] == "froshe"), key=lambda r: (r["exploration_time_s"], r["seed"]))
@@ -214,7 +228,7 @@ def test_figures_and_table_are_the_rows_numbers(local):
     modes = [a for ax in figures.draw_rate_monitor(shown).axes for a in ax.get_children()
              if (a.get_gid() or "").startswith("mode|")]
     assert [a.get_gid() for a in modes] == [f"mode|{m}" for _, m in shown["mode_switches"][0]]
-    assert len(shown["mode_switches"][0]) >= 2 and len(rm["t_s"]) > 20
+    assert len(shown["mode_switches"][0]) >= 2 and len(rm["t_s"]) >= 8
 
 
 def test_saved_heldout_grid_figures_are_its_rows():
@@ -258,24 +272,64 @@ def test_saved_heldout_grid_figures_are_its_rows():
             assert np.allclose(cov[f"coverage|{n}|{s}"].get_ydata(), expected)
 
 
-def test_saved_one_two_uav_grid_is_what_the_readme_says():
+def test_saved_one_two_uav_grid_is_its_table():
     """docs/results/one-two-uav-seeds-10-12: 180 rows, every cell (2 worlds x 3 areas x 1-2
-    UAVs x 5 strategies) three seeds, all completed and landed, no contact; the README's
-    headline and safety rows are the ones its table gives."""
+    UAVs x 5 strategies) three seeds, all completed and landed, no contact, none invalid; its
+    table.md is the one the rows give."""
     folder = ROOT / "docs" / "results" / "one-two-uav-seeds-10-12"
     rows, problems, _ = read_rows(folder / "results.jsonl")
     assert problems == [] and len(rows) == 180
     cells = {(r["world"], r["area_m2"], r["vehicles"], r["strategy"]) for r in rows}
     assert len(cells) == 60 and all(r["completed"] and r["all_landed_disarmed"] for r in rows)
+    assert [invalid_reason(r) for r in rows] == [None] * 180
     forest = [r for r in rows if r["world"] == "forest"]           # (grass has no trunks)
     assert sum(r["collisions"] for r in rows) == 0 and min(r["min_clearance_m"] for r in forest) > 0.386
-    table = markdown(summarise(rows), _versions(rows))
-    assert table == (folder / "table.md").read_text()
+    assert markdown(summarise(rows), _versions(rows)) == (folder / "table.md").read_text()
+
+
+def _readme_copies(table: str, starts: tuple[str, ...]) -> list[str]:
+    """The lines of a saved grid's table.md that the README quotes, missing from it."""
     readme = (ROOT / "README.md").read_text()
-    for line in table.splitlines():
-        if line.startswith(("| **mean of 6 cells**", "| closest approach", "| runs completed",
-                            "| forest | 6400 | 2 | froshe")):
-            assert line in readme, line
+    quoted = [line for line in table.splitlines() if line.startswith(starts)]
+    assert quoted, starts
+    return [line for line in quoted if line not in readme]
+
+
+def test_readme_quotes_the_heldout_re_flight_as_its_table_says():
+    """*Reproducing the paper* quotes the pre-registered re-flight's table.md: every cell's
+    comparison with each headline baseline and the best, the mean over the cells and its
+    verdict, and how the time went; the rows are all valid, all landed, no contact."""
+    folder = ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and markdown(summarise(rows), _versions(rows)) == (folder / "table.md").read_text()
+    assert {r["strategy"] for r in rows} == {"froshe", "fame", "burgard2005", "greedy"}
+    assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
+    table = (folder / "table.md").read_text()
+    headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
+    how = table.split("## How the time went\n")[1].split("\n## ")[0]
+    assert _readme_copies(headline, ("| forest |", "| grass |", "**Mean over")) == []
+    assert _readme_copies(how, ("| forest |", "| grass |")) == []
+
+
+def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
+    """docs/results/three-uav-seeds-10-19: in every seed-19 run vehicle 0 never explored (its
+    explore_s is 0): those 30 rows, and only they, are invalid, left out of the tables and
+    listed; the table.md is the one the rows give."""
+    folder = ROOT / "docs" / "results" / "three-uav-seeds-10-19"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and len(rows) == 300
+    invalid = [r for r in rows if invalid_reason(r) is not None]
+    assert [r["seed"] for r in invalid] == [19] * 30 and sum(r["seed"] == 19 for r in rows) == 30
+    assert all(r["vehicle_figures"][0]["explore_s"] == 0 and invalid_reason(r) == "vehicle 0 never explored (explore_s 0)"
+               for r in invalid)
+    summary = summarise(rows)
+    assert all(c["runs"] == 9 and c["invalid"] == 1 and 19 not in c["seeds"] for c in summary["cells"])
+    table = markdown(summary, _versions(rows))
+    assert table == (folder / "table.md").read_text()
+    listed = table.split("## Invalid runs (not counted)\n")[1].split("\n## ")[0]
+    assert listed.count("| 19 | vehicle 0 never explored (explore_s 0) |") == 30
+    (group,) = summary["headline"]["groups"]
+    assert group["vehicles"] == 3 and all(len(c["common_seeds"]) == 9 for c in group["cells"])
 
 
 def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
@@ -285,8 +339,8 @@ def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
     ones the rows give."""
     folder = ROOT / "docs" / "results" / "setpoint-feed-forward"
     rows, problems, _ = read_rows(folder / "results.jsonl")
-    assert problems == [] and len(rows) == 105
-    assert all(r["completed"] and r["all_landed_disarmed"] for r in rows)
+    assert problems == [] and len(rows) == 105 and all(r["all_landed_disarmed"] for r in rows)
+    assert [r["completed"] for r in rows] == [invalid_reason(r) is None for r in rows]   # 5 re-read
     assert sum(r["collisions"] + r["altitude_excursions"] + r["geofence_breaches"] for r in rows) == 0
     assert max(r["fence_excursion_m"] for r in rows) == 0.0
     table = markdown(summarise(rows), _versions(rows))
@@ -296,13 +350,136 @@ def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
         for r in read_rows(ROOT / "docs" / "results" / name / "results.jsonl")[0]:
             before[(r["world"], r["area_m2"], r["vehicles"], r["strategy"], r["seed"])] = r
     pairs = [(r, before[(r["world"], r["area_m2"], r["vehicles"], r["strategy"], r["seed"])]) for r in rows]
+    assert sum(r["min_clearance_m"] < 0.546 for r, _ in pairs if r["world"] == "forest") == 0
+    pairs = [(r, b) for r, b in pairs if invalid_reason(r) is None and invalid_reason(b) is None]
+    assert len(pairs) == 100                                  # the 5 seed-19 pairs left out
     forest = [(r, b) for r, b in pairs if r["world"] == "forest"]
     closest, closest_before = (min(x[k]["min_clearance_m"] for x in forest) for k in (0, 1))
     assert (closest, closest_before) == (0.546, 0.499)
     assert round(statistics.median(r["min_clearance_m"] for r, _ in forest), 2) == 0.76
-    assert round(statistics.median(b["min_clearance_m"] for _, b in forest), 2) == 0.72
+    assert round(statistics.median(b["min_clearance_m"] for _, b in forest), 2) == 0.71
     change = [(r["exploration_time_s"] - b["exploration_time_s"]) / b["exploration_time_s"] for r, b in pairs]
-    assert round(-100 * statistics.mean(change), 1) == 3.3 and sum(c < 0 for c in change) == 71
+    assert round(-100 * statistics.mean(change), 1) == 3.4 and sum(c < 0 for c in change) == 67
     readme = (ROOT / "README.md").read_text()
-    assert "| closest approach to a trunk (median of the forest runs) | 0.546 m (0.76 m) | 0.499 m (0.72 m) |" in readme
-    assert "| exploration time | 3.3 % shorter on average (71 of 105 runs faster) | |" in readme
+    assert "| closest approach to a trunk (median of the valid forest runs) | 0.546 m (0.76 m) | 0.499 m (0.71 m) |" in readme
+    assert "| exploration time, valid pairs | 3.4 % shorter on average (67 of 100 runs faster) | |" in readme
+
+
+def _row(strategy: str, seed: int, t: float, vehicles: int = 3, **extra) -> dict:
+    """A hand-made row of the 1600 m² grass, every vehicle exploring unless told otherwise."""
+    return {"world": "grass", "area_m2": 1600.0, "vehicles": vehicles, "strategy": strategy, "seed": seed,
+            "time_cap_s": 600.0, "strategy_params": {}, "explored_target": 0.99, "airframes": ["x500"],
+            "shape": "square", "version": "test", "exploration_time_s": t, "completed": True,
+            "status": "completed", "interrupted": False, "coverage": 0.995, "collisions": 0,
+            "min_clearance_m": None, "fence_excursion_m": 0.0, "altitude_excursions": 0,
+            "geofence_breaches": 0, "all_landed_disarmed": True, "path_length_m": [100.0] * vehicles,
+            "vehicle_figures": [{"explore_s": t} for _ in range(vehicles)], **extra}
+
+
+def test_invalid_rows_are_left_out_of_tables_and_figures_and_listed():
+    fro = {0: 20.0, 1: 22.0, 2: 19.0, 3: 25.0, 4: 21.0, 5: 60.0}
+    gre = {0: 24.0, 1: 27.0, 2: 26.0, 3: 23.0, 4: 28.0, 5: 30.0}
+    rows = [_row("froshe", s, t) for s, t in fro.items() if s != 5] + [_row("greedy", s, t) for s, t in gre.items()
+                                                                       if s not in (2, 3)]
+    legacy = _row("froshe", 5, fro[5])                            # an older row: vehicle 1 never explored
+    legacy["vehicle_figures"][1]["explore_s"] = 0.0
+    new = _row("greedy", 2, gre[2], vehicles_explored=[True, False, False], valid=False, status="invalid",
+               completed=False)                                   # the simulator's verdict
+    short = _row("greedy", 3, gre[3], path_length_m=[100.0, 100.0])   # two path lengths for three UAVs
+    stopped = _row("greedy", 6, 5.0, interrupted=True)            # not a result at all
+    rows += [legacy, new, short, stopped]
+    assert invalid_reason(legacy) == "vehicle 1 never explored (explore_s 0)"
+    assert invalid_reason(new) == "vehicles 1, 2 took no part (vehicles_explored)"
+    assert invalid_reason(short) == "path_length_m has 2 entries for 3 vehicles"
+    assert invalid_reason(_row("fame", 0, 1.0, valid=True, vehicles_explored=[True] * 3,
+                               vehicle_figures=[{"explore_s": 0.0}] * 3)) is None   # the new fields decide
+    assert invalid_reason(_row("fame", 0, 1.0, valid=False, status="invalid", reason="x")) \
+        == "marked invalid by the run: x"
+    assert all(invalid_reason(r) is None for r in rows[:9])
+
+    summary = summarise(rows)
+    by = {c["strategy"]: c for c in summary["cells"]}
+    assert (by["froshe"]["runs"], by["froshe"]["invalid"], by["froshe"]["seeds"]) == (5, 1, [0, 1, 2, 3, 4])
+    assert (by["greedy"]["runs"], by["greedy"]["invalid"], by["greedy"]["seeds"]) == (4, 2, [0, 1, 4, 5])
+    assert by["froshe"]["mean_s"] == statistics.fmean(fro[s] for s in range(5))
+    assert summary["safety"]["runs"] == 12 and summary["safety"]["completed"] == 9
+    md = markdown(summary, _versions(r for r in rows if not r["interrupted"]))
+    assert "12 runs; software `test` (12 rows). 3 invalid (a vehicle took no part; listed below), not counted: " \
+        "9 runs counted (1 interrupted rows ignored: not results)." in md
+    assert "| grass | 1600 | 3 | froshe | 5 | 1 | 5 |" in md and "| grass | 1600 | 3 | greedy | 4 | 2 | 4 |" in md
+    section = md.split("## Invalid runs (not counted)\n")[1].split("\n## ")[0]
+    assert [line for line in section.splitlines() if line.startswith("| grass")] == [
+        "| grass | 1600 | 3 | froshe | 5 | vehicle 1 never explored (explore_s 0) |",
+        "| grass | 1600 | 3 | greedy | 2 | vehicles 1, 2 took no part (vehicles_explored) |",
+        "| grass | 1600 | 3 | greedy | 3 | path_length_m has 2 entries for 3 vehicles |"]
+    (group,) = summary["headline"]["groups"]
+    greedy = next(c for c in group["cells"][0]["comparisons"] if c["against"] == "greedy" and c["role"] == "baseline")
+    assert greedy["seeds"] == [0, 1, 4]                          # 2, 3: greedy invalid; 5: FroShe invalid
+    assert greedy["change_pct"] == pytest.approx(100 * (sum(fro[s] for s in (0, 1, 4)) / sum(gre[s] for s in (0, 1, 4)) - 1))
+
+    box = {a.get_gid(): a for ax in figures.draw_boxplots(rows).axes for a in ax.get_children() if a.get_gid()}
+    assert box["median|grass|1600|3|froshe"].get_ydata()[0] == statistics.median(fro[s] for s in range(5))
+    assert box["median|grass|1600|3|greedy"].get_ydata()[0] == statistics.median(gre[s] for s in (0, 1, 4, 5))
+    assert figures.coverage_cell(rows) is None                   # no curves in these rows
+
+
+def test_the_bootstrap_interval_holds_the_estimate_narrows_with_seeds_and_repeats():
+    gen = np.random.default_rng(7)
+    widths = []
+    for n in (5, 40):
+        b = gen.normal(100.0, 15.0, n)
+        f = 0.9 * b + gen.normal(0.0, 8.0, n)
+        point = 100 * (f.mean() - b.mean()) / b.mean()
+        lo, hi = paired_change_interval(f, b, np.random.default_rng(1))
+        assert lo < point < hi
+        assert paired_change_interval(f, b, np.random.default_rng(1)) == [lo, hi]   # bit for bit
+        widths.append(hi - lo)
+    assert widths[1] < 0.6 * widths[0]
+    assert paired_change_interval([10.0], [12.0], np.random.default_rng(1)) is None  # one pair: no interval
+    # the table's intervals: the same on every rendering, whatever else the rows hold
+    rows = [_row(s, seed, t) for seed in range(8) for s, t in (("froshe", 20.0 + seed % 3), ("fame", 23.0 + seed % 2))]
+    more = rows + [_row(s, seed, 50.0 + seed, vehicles=2) for seed in range(4) for s in ("froshe", "greedy")]
+    first = summarise(rows)["headline"]["groups"][0]["cells"][0]["comparisons"][0]
+    assert first["against"] == "fame" and first["interval_pct"] == \
+        summarise(more)["headline"]["groups"][0]["cells"][0]["comparisons"][0]["interval_pct"]
+
+
+def test_wilcoxon_p_is_scipy_s_on_the_paired_differences():
+    f = [61.0, 70.0, 55.0, 80.0, 66.0, 59.0, 73.0]
+    b = [64.0, 69.0, 63.0, 88.0, 75.0, 59.0, 71.0]
+    expected = stats.wilcoxon(np.subtract(f, b)).pvalue          # one zero difference, dropped
+    assert wilcoxon_p(f, b) == expected and 0.05 < expected < 0.5
+    rows = [_row("froshe", s, t) for s, t in enumerate(f)] + [_row("burgard2005", s, t) for s, t in enumerate(b)]
+    md = markdown(summarise(rows), {"test": len(rows)})
+    (line,) = [x for x in md.splitlines() if x.startswith("| grass | 1600 | burgard2005 |")]
+    assert line.endswith(f"| {expected:.3f} |")
+    assert wilcoxon_p(f, f) is None and wilcoxon_p([1.0], [2.0]) is None          # no difference; one pair
+    same = [_row(s, seed, 30.0) for seed in range(4) for s in ("froshe", "greedy")]
+    (line,) = [x for x in markdown(summarise(same), {}).splitlines() if x.startswith("| grass | 1600 | greedy |")]
+    assert line == "| grass | 1600 | greedy | 4 | 30.0 | 30.0 | +0.0 % | [+0.0, +0.0] % | – |"
+
+
+def test_pairing_drops_a_seed_one_strategy_lacks():
+    fro = {0: 40.0, 1: 44.0, 2: 38.0, 3: 50.0, 4: 90.0}
+    fame = {0: 48.0, 1: 47.0, 2: 45.0, 3: 52.0}                  # seed 4 never flown
+    greedy = {s: 45.0 + s for s in range(5)}
+    rows = ([_row("froshe", s, t) for s, t in fro.items()] + [_row("fame", s, t) for s, t in fame.items()]
+            + [_row("greedy", s, t) for s, t in greedy.items()])
+    (group,) = summarise(rows)["headline"]["groups"]
+    (cell,) = group["cells"]
+    cmp = {(c["role"], c["against"]): c for c in cell["comparisons"]}
+    paired = cmp[("baseline", "fame")]
+    assert paired["seeds"] == [0, 1, 2, 3] and paired["pairs"] == 4
+    assert paired["froshe_mean_s"] == statistics.fmean(fro[s] for s in range(4))   # not seed 4's 90 s
+    assert paired["wilcoxon_p"] == stats.wilcoxon([fro[s] - fame[s] for s in range(4)]).pvalue
+    assert cmp[("baseline", "greedy")]["seeds"] == [0, 1, 2, 3, 4]
+    assert cmp[("baseline", "burgard2005")] == {"against": "burgard2005", "role": "baseline", "flown": False}
+    assert cell["common_seeds"] == [0, 1, 2, 3] and cell["best_of"] == ["fame", "greedy"]
+    means = {"fame": statistics.fmean(fame.values()), "greedy": statistics.fmean(greedy[s] for s in range(4))}
+    best = min(means, key=means.get)
+    assert cell["best"] == best == cmp[("best", best)]["against"]
+    assert cell["ratio_to_best"] == pytest.approx(statistics.fmean(fro[s] for s in range(4)) / means[best])
+    assert group["mean_ratio_to_best"] == cell["ratio_to_best"] and group["verdict"] in ("supported", "contradicted",
+                                                                                        "undecided")
+    lo, hi = group["interval"]
+    assert lo <= cell["ratio_to_best"] <= hi

@@ -33,12 +33,13 @@ def test_sim_speed_prints_full_stack_and_bare_rtf(tmp_path, capsys):
     assert "full stack RTF" in capsys.readouterr().out
     # the flight stack's own time by part: the libraries and the flight software all appear,
     # and together they are the hover's wall time per simulated second at that RTF (+- the
-    # part clock's own cost and the other run's noise)
+    # part clock's own cost and the other run's noise: the two runs are timed apart, and
+    # with the suite's workers sharing two cores one of them may be held up by a third)
     for r in res:
         parts = r["part_ms_per_sim_s"]
         assert {"jsbsim", "filterpy", "estimator", "flight control", "sensors"} <= set(parts)
         assert all(v > 0 for v in parts.values())
-        assert 0.5 < sum(parts.values()) / (1000 / r["full_stack_rtf"]) < 2.5
+        assert 0.33 < sum(parts.values()) / (1000 / r["full_stack_rtf"]) < 3.0
 
 
 def test_mapping_speed_prints_each_figure(tmp_path, capsys):

@@ -63,18 +63,22 @@ def test_each_force_on_hand_computed_cases():
     assert np.linalg.norm(fe, axis=1) == pytest.approx(np.full(100, 0.3))
 
 
-def test_eq1_scores_and_one_to_one_allocation():
-    batches = [Batch((0.0, 10.0), 50.0, np.array([0])), Batch((20.0, 0.0), 100.0, np.array([1])),
-               Batch((0.0, -5.0), 10.0, np.array([2]))]
+@pytest.mark.parametrize("allocation", ["assignment", "greedy"])
+@pytest.mark.parametrize("identity", ["warm", "refit"])
+def test_eq1_scores_and_one_to_one_allocation(allocation, identity):
+    batches = [Batch((0.0, 10.0), 50.0, np.array([0]), 0), Batch((20.0, 0.0), 100.0, np.array([1]), 1),
+               Batch((0.0, -5.0), 10.0, np.array([2]), 2)]
     s = scores((0.0, 0.0), batches, 1.0, 0.4, 100.0, 20.0)
     assert s == pytest.approx([0.5 - 0.4 * 0.5, 1.0 - 0.4 * 1.0, 0.1 - 0.4 * 0.25])
-    p = dict(P, lambda_m=1.0, lambda_d=0.4, switch_margin=0.0)
+    p = dict(P, lambda_m=1.0, lambda_d=0.4, switch_margin=0.0, allocation=allocation, batch_identity=identity)
     out = allocate({0: (0.0, 0.0), 1: (19.0, 0.0)}, batches, p)
     assert out == {1: 1, 0: 0}
     # stability: robot 0 keeps batch 2 while it is within the switch margin of the best
-    sticky = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.65), {0: (0.0, -5.0)})
+    # (its previous batch: id 2 under "warm", the centroid nearest (0, -5) under "refit")
+    held = {0: Batch((0.0, -5.0), 10.0, np.array([7]), 2)}
+    sticky = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.65), held)
     assert sticky == {0: 2}                                   # 0.0 + 0.65 beats 0.6
-    moved = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.55), {0: (0.0, -5.0)})
+    moved = allocate({0: (0.0, 0.0)}, batches, dict(p, switch_margin=0.55), held)
     assert moved == {0: 1}                                    # 0.55 does not
 
 
@@ -87,9 +91,11 @@ def test_eq2_eq3_and_the_compactness_rule():
     W = np.array([1.0, 1.0])
     assert is_compact(V, np.array([2.0, 0.0]), 2.0) and not is_compact(V, np.array([2.0, 0.0]), 1.9)
     p = dict(P, p_p=0.5, L=10.0)
-    col = plan(V, W, 0, np.array([[2.0, 0.0], [2.0, 30.0]]), np.array([2.0, 5.0]), p, d_t=1.0)
+    V_hat, W_hat = np.vstack([V, [[2.0, 30.0]]]), np.array([1.0, 1.0, 5.0])
+    two = [Batch((2.0, 0.0), 2.0, np.array([0, 1]), 0), Batch((2.0, 30.0), 5.0, np.array([2]), 1)]
+    col = plan(V_hat, W_hat, 0, two, p, d_t=1.0)
     assert col.mode == COLLECTING and col.waypoints[1] == pytest.approx([2.0, 0.0])
-    her = plan(V, W, 0, np.array([[2.0, 0.0], [2.0, 30.0]]), np.array([2.0, 5.0]), p, d_t=3.0)
+    her = plan(V_hat, W_hat, 0, two, p, d_t=3.0)
     assert her.mode == HERDING and her.waypoints[0] == pytest.approx([2.0, 5.0])
     assert her.waypoints[1] == pytest.approx([2.0, 30.0])
 
@@ -152,10 +158,14 @@ def test_batches_partition_the_swarm_and_allocation_is_one_to_one(n, robots, see
     members = np.sort(np.concatenate([b.members for b in batches]))
     assert np.array_equal(members, np.arange(n))
     assert sum(b.weight for b in batches) == pytest.approx(W.sum())
-    out = allocate({i: tuple(rng.uniform(0, 40, 2)) for i in range(robots)}, batches, P)
-    assert len(set(out.values())) == len(out)
+    assert len({b.id for b in batches}) == len(batches)
+    xy = {i: tuple(rng.uniform(0, 40, 2)) for i in range(robots)}
+    greedy = allocate(xy, batches, dict(P, allocation="greedy"))
+    assert len(set(greedy.values())) == len(greedy)
     if len(batches) >= robots:
-        assert len(out) == robots
+        assert len(greedy) == robots
+    out = allocate(xy, batches, P)                             # assignment: distinct, then shared
+    assert len(out) == robots and len(set(out.values())) == min(robots, len(batches))
     again = batch_swarm(V, W, robots, 1, 8, seed=0)
     assert [b.centroid for b in again] == [b.centroid for b in batches]
 
@@ -194,7 +204,7 @@ def test_each_strategy_covers_a_small_forest(name, n):
 
 def test_froshe_sends_three_robots_to_different_batches(tmp_path):
     world = generate("forest", 1600, seed=2)
-    strategy = make_strategy("froshe", 3, seed=0)
+    strategy = make_strategy("froshe", 3, seed=0, n_b_rule="team")     # at least a batch per robot
     cov, decisions, grid, pos = run(world, strategy, 3, max_steps=12)
     multi = [d for d in decisions if len(d.debug.get("assignment", {})) == 3]
     assert multi, "never had three batches to share"

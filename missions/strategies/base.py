@@ -34,6 +34,7 @@ class Strategy:
     name = "strategy"
     inflate_m = INFLATE_M           # reachable = where the planner can fly
     tick_hz: float | None = None    # how often `advance` runs between frontier updates
+    frontier_hz: float | None = None  # the frontier processor rate it asks for (None: the run's)
 
     def __init__(self, n_robots: int, seed: int = 0, explored_target: float = 0.99,
                  speed_m_s: float | None = None, accel_m_s2: float | None = None):

@@ -169,7 +169,8 @@ class Fame(Strategy):
                 m.repeat_since = t_s if m.repeat_since is None else m.repeat_since
                 attempts = 1 + (t_s - m.repeat_since) / p["fsm_tick_s"]   # FAME re-plans every tick
                 if attempts > p["max_attempts"]:
-                    goal = ctx.closest_greedy(force_different=True) or goal
+                    other = ctx.closest_greedy(force_different=True)    # (an array: no `or`)
+                    goal = goal if other is None else other
             else:
                 m.repeat_since = None
             m.next_pos = np.asarray(goal, float)

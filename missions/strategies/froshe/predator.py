@@ -2,8 +2,17 @@
 
 Compact iff every sheep of the batch is within d_t of its centre of mass C_m.
 Collecting: P_c = v_f + p_p L (C_m - v_f)/||C_m - v_f||, then on to C_m (v_f: furthest sheep).
-Herding:    P_d = C_m - p_p L (C_m - C_h)/||C_m - C_h||, then on to C_h (C_h: centroid of the
-heaviest of the two batches nearest C_m). Targets are snapped to reachable free cells.
+Herding:    P_d = C_m - p_p L (C_m - C_h)/||C_m - C_h||, then on to C_h. Targets are snapped
+to reachable free cells.
+
+C_h, "the adjacent heaviest swarm batch" (`herd_target`):
+- "adjacent", the paper's reading: the heaviest batch adjacent to the robot's own, adjacent
+  meaning a sheep of it within `adjacency_m` of a sheep of ours (the paper gives no
+  definition); none adjacent: the batch whose sheep come nearest ours.
+- "nearest2", not in the paper: the heavier of the two batches whose centres are nearest C_m.
+Held batches (`herd_others`): true, the paper's reading ("the robot attempts to merge the two
+batches"), lets C_h be a batch another robot is allocated; false (not in the paper) leaves
+those out.
 
 Collecting's two legs are one path: the robot is sent to P_c with C_m onward and flies
 through P_c ("A trajectory is planned to P_c and from P_c to C_m" (Fig. 3); "Once positioned
@@ -22,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 COLLECTING, HERDING = "collecting", "herding"
 
@@ -46,14 +56,20 @@ def herding_pose(C_m: np.ndarray, C_h: np.ndarray, p_p: float, L: float) -> np.n
     return C_m.copy() if n < 1e-9 else C_m - p_p * L * d / n
 
 
-def adjacent_heaviest(C_m, batch_index: int, centroids: np.ndarray, weights: np.ndarray):
-    """Centroid of the heavier of the (up to) two batches nearest C_m, other than our own."""
-    others = [k for k in range(len(centroids)) if k != batch_index]
+def adjacent_heaviest(V_hat: np.ndarray, C_m: np.ndarray, k: int, batches: list, p: dict,
+                      held=frozenset()) -> np.ndarray | None:
+    """C_h by `herd_target`, among the batches other than k (and, herd_others false, other
+    than `held`: those other robots are allocated); None when there is none."""
+    others = [j for j in range(len(batches)) if j != k and (p["herd_others"] or j not in held)]
     if not others:
         return None
-    near = sorted(others, key=lambda k: (np.linalg.norm(centroids[k] - C_m), k))[:2]
-    k = max(near, key=lambda j: (weights[j], -j))
-    return centroids[k]
+    if p["herd_target"] == "nearest2":
+        near = sorted(others, key=lambda j: (np.linalg.norm(np.subtract(batches[j].centroid, C_m)), j))[:2]
+    else:
+        gap = cdist(V_hat[batches[k].members], V_hat).min(axis=0)    # each sheep's distance to ours
+        gaps = {j: float(gap[batches[j].members].min()) for j in others}
+        near = [j for j in others if gaps[j] <= p["adjacency_m"]] or [min(others, key=lambda j: (gaps[j], j))]
+    return np.asarray(batches[max(near, key=lambda j: (batches[j].weight, -j))].centroid, dtype=float)
 
 
 @dataclass
@@ -82,15 +98,17 @@ class PredatorPlan:
         return out
 
 
-def plan(V: np.ndarray, W: np.ndarray, batch_index: int, centroids: np.ndarray,
-         weights: np.ndarray, p: dict, d_t: float) -> PredatorPlan:
+def plan(V_hat: np.ndarray, W_hat: np.ndarray, k: int, batches: list, p: dict, d_t: float,
+         held=frozenset()) -> PredatorPlan:
+    """The plan for batch k of V-hat (`held`: the batches other robots are allocated)."""
+    V, W = V_hat[batches[k].members], W_hat[batches[k].members]
     C_m = centre_of_mass(V, W)
     dist = np.linalg.norm(V - C_m, axis=1)
     spread = float(dist.max())
     if not is_compact(V, C_m, d_t):
         v_f = V[int(np.argmax(dist))]
         return PredatorPlan(COLLECTING, [collecting_pose(v_f, C_m, p["p_p"], p["L"]), C_m], spread=spread)
-    C_h = adjacent_heaviest(C_m, batch_index, centroids, weights)
+    C_h = adjacent_heaviest(V_hat, C_m, k, batches, p, held)
     if C_h is None:
         return PredatorPlan(HERDING, [C_m, C_m], spread=spread)
     return PredatorPlan(HERDING, [herding_pose(C_m, C_h, p["p_p"], p["L"]), C_h], spread=spread)

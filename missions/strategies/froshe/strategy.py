@@ -2,10 +2,22 @@
 
 Where this reading departs from the paper (METHODOLOGY), each with the line it reads:
 - r_f = 1 Hz, r_s = 10 Hz: the paper gives only "r_s >> r_f". The coordinator hands F over
-  at r_f (`decide`) and calls `advance` at r_s in between.
+  at r_f (`decide`; the run's frontier processor, which may also delay it) and calls
+  `advance` at r_s in between.
 - Swarm batching: "clusters V-hat into n_b distinct batches using a clustering algorithm" --
   k-means with silhouette k on each frontier update; between updates each batch keeps its
-  sheep and its centre of mass follows them (batching.follow_batches).
+  sheep and its centre of mass follows them (batching.follow_batches). Options, the paper's
+  reading first: n_b_rule "clustering" (k by the silhouette alone) or "team" (at least one
+  batch per robot); batch_identity "warm" (batches keep an id across updates, so a robot on
+  the same id keeps its plan stage and its batch bonus however far the centroid moved) or
+  "refit" (none: the same batch is the one whose centroid moved under 2 f_res).
+- Allocation, Eq. (1): allocation "assignment" (distinct batches maximising the summed
+  scores; robots beyond the batches share, not in the paper) or "greedy" (best score first).
+  lambda_d below lambda_m: "For UAVs, a lower lambda_d minimizes the impact of distance".
+- Herding's C_h, "the adjacent heaviest swarm batch": herd_target "adjacent" (sheep within
+  adjacency_m, our definition) or "nearest2" (heavier of the two nearest centres);
+  herd_others true (C_h may be another robot's batch: "the robot attempts to merge the two
+  batches") or false.
 - Swarm estimator: the clustering force -(c_f/n) sum_j v_j is read relative to v_i, as a
   push away from the others' centroid (estimator module).
 - Rate monitor: "Mode switching is triggered when the FMA drops below the SMA" -- an event
@@ -18,7 +30,10 @@ Where this reading departs from the paper (METHODOLOGY), each with the line it r
 - Not in the paper at all: targets snapped to reachable known-free cells; a robot keeps its
   plan until its waypoint is reached, overdue or no longer in its batch (`_kept_plan`), and
   its batch unless another beats it by switch_margin (allocation module), against the
-  dithering that re-clustering on every frontier update caused.
+  dithering that re-clustering on every frontier update caused. The options' other values
+  (team, refit, greedy, nearest2, herd_others false) are this reading's earlier choices.
+- Defaults: the paper's reading, except n_b_rule "team" and herd_others false, which the
+  ablation on tuning seeds chose (params.toml says by how much).
 """
 from __future__ import annotations
 
@@ -30,7 +45,7 @@ from missions.mapping import OccupancyGrid
 from missions.strategies.base import Decision, RobotState, Strategy
 from missions.strategies.froshe.allocation import allocate
 from missions.strategies.froshe.allocator import allocate_sheep
-from missions.strategies.froshe.batching import batch_swarm, follow_batches
+from missions.strategies.froshe.batching import Batch, batch_swarm, follow_batches
 from missions.strategies.froshe.estimator import SwarmEstimator
 from missions.strategies.froshe.monitor import ExplorationRateMonitor
 from missions.strategies.froshe.params import load_params
@@ -70,6 +85,7 @@ class FroShe(Strategy):
         super().__init__(n_robots, seed, **kw)
         self.p = params or load_params()
         self.tick_hz = float(self.p["r_s"])
+        self.frontier_hz = float(self.p["r_f"])        # the frontier processor it asks the run for
         # a plan's last waypoint counts as reached this far out, where the vehicle would start
         # braking for it: the next plan comes before it stops
         brake = (self.speed_m_s ** 2 / (2 * self.accel_m_s2) if self.speed_m_s and self.accel_m_s2 else 0.0)
@@ -80,11 +96,12 @@ class FroShe(Strategy):
         self._reach: dict[int, np.ndarray] = {}
         self._snaps: dict = {}
         self._batches: list = []
+        self._fresh_id = 0                            # the next batch id never given out
         self._E = 0.0                                 # explored fraction of M at the last update
         self._last_step_t = 0.0
         self.steps_since_update = 0                   # V-hat integration steps since F arrived
         self._swarm_count = {"frontier_updates": 0, "steps": 0}
-        self._prev_batch: dict[int, tuple[float, float]] = {}
+        self._prev_batch: dict[int, Batch] = {}   # each robot's batch at its last plan
         self._committed: dict[int, PredatorPlan] = {}
         self.seed = seed
 
@@ -103,7 +120,10 @@ class FroShe(Strategy):
             self._grid, self._batches = None, []
             return Decision({r.robot_id: None for r in robots}, {"sheep": V, "weights": W}, done=True)
         self._E = grid.explored_fraction()
-        self._batches = batch_swarm(V, W, len(robots), int(p["n_b_min"]), int(p["n_b_max"]), self.seed)
+        previous = self._batches if p["batch_identity"] == "warm" else []
+        self._batches = batch_swarm(V, W, len(robots), int(p["n_b_min"]), int(p["n_b_max"]), self.seed,
+                                    p["n_b_rule"], previous, self._fresh_id, p["L"])
+        self._fresh_id = max([self._fresh_id] + [b.id + 1 for b in self._batches])
         return self._predator(robots, t_s)
 
     def advance(self, robots: list[RobotState], t_s: float) -> Decision | None:
@@ -132,8 +152,6 @@ class FroShe(Strategy):
         V_hat, W = self.estimator.V_hat, self.estimator.W
         self.monitor.update(self._E, [(self._committed[r.robot_id].mode, self._committed[r.robot_id].spread)
                                       for r in robots if r.robot_id in self._committed], t_s)
-        centroids = np.array([b.centroid for b in batches])
-        weights = np.array([b.weight for b in batches])
         assignment = allocate({r.robot_id: r.xy for r in robots}, batches, p, self._prev_batch)
         targets, modes, onward = {}, {}, {}
         labels = np.empty(len(V_hat), dtype=int)
@@ -149,11 +167,12 @@ class FroShe(Strategy):
             pl = self._kept_plan(r, k, labels, V_hat, t_s)
             if pl is None:
                 snap = lambda w: snap_to_reachable(grid, self._reach[r.robot_id], w, self._snaps) or tuple(w)
-                pl = self._fresh_plan(r, b, plan(V_hat[b.members], W[b.members], k, centroids,
-                                                 weights, p, self.monitor.d_t), V_hat, snap, t_s)
+                held = {j for o, j in assignment.items() if o != r.robot_id}
+                pl = self._fresh_plan(r, b, plan(V_hat, W, k, batches, p, self.monitor.d_t, held),
+                                      V_hat, snap, t_s)
             self._committed[r.robot_id] = pl
             modes[r.robot_id] = pl.mode
-            self._prev_batch[r.robot_id] = b.centroid
+            self._prev_batch[r.robot_id] = b
             targets[r.robot_id] = tuple(pl.target)
             onward[r.robot_id] = pl.onward()
         return Decision(targets, {"sheep": V_hat, "weights": W, "batches": batches,
@@ -174,11 +193,10 @@ class FroShe(Strategy):
         """Waypoints snapped to reachable free cells; a robot still on the same batch in the
         same mode resumes at the waypoint it had reached; one already standing on its waypoint
         moves on, and one standing on both looks at the batch's furthest sheep itself."""
-        p = self.p
         pl.waypoints = [snap(w) for w in pl.waypoints]
         prev = self._committed.get(r.robot_id)
-        same = (prev is not None and prev.mode == pl.mode and np.linalg.norm(
-            np.subtract(self._prev_batch[r.robot_id], b.centroid)) < p["f_res"] * 2)
+        same = (prev is not None and prev.mode == pl.mode
+                and self._same_batch(self._prev_batch[r.robot_id], b))
         pl.stage = min(prev.stage, 1) if same else 0
         at = [np.linalg.norm(np.subtract(r.xy, w)) < self._arrive_m(pl, i) for i, w in enumerate(pl.waypoints)]
         if at[pl.stage]:
@@ -188,6 +206,12 @@ class FroShe(Strategy):
             pl.waypoints.append(snap(Vb[int(np.argmax(np.linalg.norm(Vb - np.asarray(r.xy), axis=1)))]))
         pl.deadline = self._deadline(r, pl, t_s)
         return pl
+
+    def _same_batch(self, prev: Batch, b: Batch) -> bool:
+        """Under "warm" identity the same id, under "refit" a centroid moved under 2 f_res."""
+        if self.p["batch_identity"] == "warm":
+            return prev.id == b.id
+        return bool(np.linalg.norm(np.subtract(prev.centroid, b.centroid)) < self.p["f_res"] * 2)
 
     def _arrive_m(self, pl: PredatorPlan, stage: int) -> float:
         """A waypoint the path runs on through counts as reached within reach_m; the last
