@@ -45,7 +45,7 @@ def expected_cost(config: dict) -> float:
     """A run's wall time relative to the others: ~ A^1.5 / v_max^0.6, fitted to the 162
     held-out runs of docs/results (within ~30 % per cell; the number of UAVs matters less).
     It orders the grid longest first (better packing on the workers) and weights the ETA."""
-    from ground_station.explore import ENVIRONMENT_LIMITS
+    from froshe_flight.harness.explore import ENVIRONMENT_LIMITS
     v = ENVIRONMENT_LIMITS.get(config["world"], ENVIRONMENT_LIMITS["forest"])["v_max_m_s"]
     return config["area_m2"] ** 1.5 / v ** 0.6
 
@@ -91,7 +91,7 @@ def software_version() -> str:
 
 
 def explore_options(config: dict, out: Path):
-    from ground_station.explore import ExploreOptions
+    from froshe_flight.harness.explore import ExploreOptions
     return ExploreOptions(world=config["world"], shape=config.get("shape", "square"),
                           area_m2=config["area_m2"], vehicles=config["vehicles"],
                           strategy=config["strategy"], seed=config["seed"], out=Path(out),
@@ -109,7 +109,7 @@ _stop_event = None                          # in a local worker process: the gri
 def warm_up() -> str:
     """Import the run's code, then stamp the version: a worker's rows carry the version of
     the checkout when it started, the code it loaded, whatever is edited after."""
-    import ground_station.explore  # noqa: F401
+    import froshe_flight.harness.explore  # noqa: F401
     import missions.strategies.fame.strategy  # noqa: F401
     import missions.strategies.froshe.strategy  # noqa: F401
     return software_version()
@@ -127,7 +127,7 @@ def run_one(config: dict) -> dict:
     """One `froshe explore` run of the grid (in a scratch folder), as its results row. Runs
     that do not reach the explored target within the cap count at the cap, as the paper did.
     A run stopped by the grid comes back with "interrupted": True; it is not a result."""
-    from ground_station.explore import run_explore
+    from froshe_flight.harness.explore import run_explore
 
     with tempfile.TemporaryDirectory(prefix="froshe-bench-") as out:
         rec = run_explore(explore_options(config, Path(out)), log=lambda line: None,

@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None, prog: str = "froshe bench paper") -> int
     from benchmarks.results import ResultsFile, ResultsFileBusy, read_rows
     from benchmarks.scale import DaskWorkers, LocalWorkers, Outcome, Progress, run_all
     from froshe_flight.errors import FlightCoreError
-    from ground_station.explore import prepare_world
+    from froshe_flight.harness.explore import prepare_world
     from ground_station.interrupt import StopRequest
 
     seeds = sorted({s for group in args.seeds for s in group}) if args.seeds else DEFAULTS["seeds"]

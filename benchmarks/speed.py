@@ -61,7 +61,7 @@ def _timed_calls():
     from froshe_flight.sim.sensors import Barometer, Gps, Imu, Magnetometer
     from ground_station.coordinator import Coordinator
     from missions.mapping import OccupancyGrid
-    from missions.runner import Mission
+    from missions.mission import Mission
     return (("jsbsim", JSBSimDynamics, "step"),
             ("filterpy", estimation, "kf_predict"), ("filterpy", estimation, "kf_update"),
             *(("pymavlink", d.MAVLink, name) for d in (development, common)
@@ -117,7 +117,7 @@ def part_clock(spent: Counter):
 
 def measure_explore(n: int, area: float, seed: int) -> dict:
     """One `froshe explore` run: its wall split and the libraries' share, per simulated s."""
-    from ground_station.explore import ExploreOptions, run_explore
+    from froshe_flight.harness.explore import ExploreOptions, run_explore
 
     with tempfile.TemporaryDirectory() as out, part_clock(Counter()) as spent:
         rec = run_explore(ExploreOptions(vehicles=n, area_m2=area, seed=seed, out=out, progress=True),
@@ -144,7 +144,7 @@ def full_stack_rtf(n: int, seconds: float, airframe: str = "x500", rate_hz: int 
     """RTF of n vehicles hovering; with `spent`, the measured window runs under the part
     clock and adds each part's exclusive time to it."""
     from froshe_flight.clock import SimClock
-    from froshe_flight.px4.topics import Setpoint
+    from froshe_flight.msg import Setpoint
     from froshe_flight.frames import GeoOrigin
     from froshe_flight.vehicle import DEFAULT_HOME, Simulation, Vehicle, wait_until
 

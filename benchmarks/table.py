@@ -18,7 +18,7 @@ import numpy as np
 
 from benchmarks.results import participation_recorded, split_rows
 from froshe_flight.sim.lidar import LidarConfig
-from ground_station.explore import ENVIRONMENT_LIMITS
+from froshe_flight.harness.explore import ENVIRONMENT_LIMITS
 from missions.strategies import STRATEGY_NAMES
 
 LIDAR_RANGE_M = LidarConfig().range_m           # the range every `froshe explore` UAV carries

@@ -205,7 +205,7 @@ def _sitl(args: argparse.Namespace) -> int:
 def _explore(args: argparse.Namespace) -> int:
     # The CLI is the composition root: the only froshe_flight module that reaches into the
     # mission and ground-station side (lazily), so the core never depends on them.
-    from ground_station.explore import ExploreOptions, prepare_world, run_explore, run_explore_realtime
+    from froshe_flight.harness.explore import ExploreOptions, prepare_world, run_explore, run_explore_realtime
     from ground_station.report import fresh_folder, summary_table, write_json_atomic
     from ground_station.web.server import WebServerError
 
@@ -243,12 +243,12 @@ def _explore(args: argparse.Namespace) -> int:
 
 def _gs(args: argparse.Namespace) -> int:
     from froshe_flight.sim.world import resolve
-    from ground_station.explore import ENVIRONMENT_LIMITS
+    from froshe_flight.harness.explore import ENVIRONMENT_LIMITS
     from ground_station.gs import run_gs
     from ground_station.report import summary_table
     from ground_station.web.server import WebServerError
     from missions.link import normalise_url
-    from missions.runner import MissionConfig
+    from missions.mission import MissionConfig
 
     urls = list(args.connect) + [f"udpin://0.0.0.0:{14540 + i if i <= 9 else 14549}"
                                  for i in range(args.sitl)]
@@ -323,7 +323,7 @@ def _preflight(urls: list[str], world, max_home_distance_m: float, envelope: Pat
     counts as NO-GO (before a flight)."""
     from froshe_flight.frames import GeoOrigin
     from missions.preflight import Envelope, fence_holds_home, fence_items, preflight, table
-    from missions.runner import mission_area
+    from missions.mission import mission_area
     origin, area = GeoOrigin(*world.home), world.area_geodetic()
     geometry = mission_area(area, world.obstacles_geodetic(), origin, config)     # the flight's own
     sessions, tables = _sessions(urls), []

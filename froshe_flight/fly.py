@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from froshe_flight.clock import SimClock
-from froshe_flight.px4.topics import NAN, Setpoint
+from froshe_flight.msg import NAN, Setpoint
 from froshe_flight.settings import load_settings
 from froshe_flight.track import COLUMNS, TrackRecorder, angle_error, columns, rms
 from froshe_flight.vehicle import DEFAULT_HOME, Simulation, Vehicle

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
-from missions.runner import State, mode_label
+from missions.mission import State, mode_label
 
 # PX4's battery warning thresholds (BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR defaults), in %
 BATTERY_LEVELS = ((15, "low"), (7, "critical"), (5, "emergency"))

@@ -3,11 +3,11 @@ one-to-one batch allocation turned into a target per vehicle.
 
 Map updates travel as compact deltas (`OccupancyGrid.take_delta`) into a per-vehicle copy, so
 the coordinator holds what a ground station would receive over a radio; M is their merge.
-Link state comes from each vehicle's heartbeats (missions.runner): a vehicle never heard is
+Link state comes from each vehicle's heartbeats (missions.mission): a vehicle never heard is
 "waiting", not lost; one that falls silent is reported lost and drops out of the allocation
 (its batch goes to the others, its own PX4 failsafe looks after it); when its heartbeats
 return it is reported back and rejoins. A vehicle an autopilot failsafe took out of OFFBOARD
-drops out of the allocation too, left to its mission's recovery rule (missions.runner), and so
+drops out of the allocation too, left to its mission's recovery rule (missions.mission), and so
 does one a pilot took over; the run then lasts until the pilot has it disarmed.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from missions.frontiers import extract_frontiers
 from missions.mapping import merge
-from missions.runner import State, mode_label
+from missions.mission import State, mode_label
 from missions.strategies import RobotState
 
 STOPPED_M_S = 0.2            # slower than this while exploring counts as stopped

@@ -25,7 +25,7 @@ from ground_station.replay import FILE as REPLAY_FILE
 from ground_station.report import begin_record, conclude, plot_coverage, vehicle_entries, write_json_atomic
 from missions.link import RealtimeLink
 from missions.map_picture import render_live_map, render_map
-from missions.runner import Mission, MissionConfig
+from missions.mission import Mission, MissionConfig
 from missions.strategies import make_strategy
 
 LAND_GRACE_S = 120.0               # wall s an aborted run waits for the vehicles to land

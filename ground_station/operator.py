@@ -14,7 +14,7 @@ from pathlib import Path
 from ground_station.fleet_view import FleetView
 from ground_station.replay import ReplayRecorder
 from ground_station.terminal import HELP, TerminalCommands
-from missions.runner import State
+from missions.mission import State
 
 SAMPLE_S = 0.5          # replay frames and tracks, run time
 PUBLISH_S = 0.2         # live page refresh, wall time

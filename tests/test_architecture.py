@@ -9,9 +9,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # and pure utilities (frames, world files, how a kernel is compiled)
 ALLOWED = ("froshe_flight.mavlink.link", "froshe_flight.mavlink.transport",
            "froshe_flight.mavlink.obstacle_distance", "froshe_flight.mavlink.parameters",
-           "froshe_flight.frames", "froshe_flight.sim.world", "froshe_flight.jit")
-HARNESS = {ROOT / "ground_station" / "explore.py"}       # the composition root of `froshe explore`
-CLI = {ROOT / "froshe_flight" / "cli.py"}                # dispatches lazily to the mission side
+           "froshe_flight.frames", "froshe_flight.jit")
+# the two places that join both sides: the lockstep harness and the CLI that dispatches to it
+JOINERS = {ROOT / "froshe_flight" / "cli.py", *(ROOT / "froshe_flight" / "harness").rglob("*.py")}
 
 
 def _imports(path: Path):
@@ -26,8 +26,6 @@ def test_mission_side_sees_only_mavlink_and_pure_utilities():
     offenders = []
     for pkg in ("missions", "ground_station"):
         for path in (ROOT / pkg).rglob("*.py"):
-            if path in HARNESS:
-                continue
             for mod in _imports(path):
                 if mod.startswith("froshe_flight") and not mod.startswith(ALLOWED):
                     offenders.append(f"{path.relative_to(ROOT)} imports {mod}")
@@ -36,13 +34,17 @@ def test_mission_side_sees_only_mavlink_and_pure_utilities():
 
 def test_flight_core_never_imports_the_mission_side():
     offenders = [f"{p.relative_to(ROOT)} imports {m}"
-                 for p in (ROOT / "froshe_flight").rglob("*.py") if p not in CLI
+                 for p in (ROOT / "froshe_flight").rglob("*.py") if p not in JOINERS
                  for m in _imports(p) if m.split(".")[0] in ("missions", "ground_station")]
     assert offenders == []
+    # the rule has teeth: the harness does import the mission side and the world
+    harness = {m for p in (ROOT / "froshe_flight" / "harness").rglob("*.py") for m in _imports(p)}
+    assert any(m.startswith("missions") for m in harness)
+    assert any(m.startswith("froshe_flight.sim") for m in harness)
 
 
 # what the flight software may use: itself, the wire and the pure utilities; never the world
-FLIGHT_SOFTWARE_MAY_USE = ("froshe_flight.px4", "froshe_flight.mavlink", "froshe_flight.frames",
+FLIGHT_SOFTWARE_MAY_USE = ("froshe_flight.px4", "froshe_flight.mavlink", "froshe_flight.msg", "froshe_flight.frames",
                            "froshe_flight.clock", "froshe_flight.errors", "froshe_flight.jit")
 
 
@@ -58,8 +60,12 @@ def test_flight_software_never_imports_the_simulated_world():
     assert any(m.startswith("froshe_flight.px4") for m in bridge)
 
 
-def test_the_world_never_imports_the_flight_software_beyond_its_topics():
+def test_the_world_never_imports_the_flight_software():
+    """The samples the world's sensors produce and the flight software consumes are defined in
+    `froshe_flight.msg`, apart from both (as PX4's msg/)."""
     offenders = [f"{p.relative_to(ROOT)} imports {m}"
                  for p in (ROOT / "froshe_flight" / "sim").rglob("*.py") for m in _imports(p)
-                 if m.startswith("froshe_flight.px4") and m != "froshe_flight.px4.topics"]
+                 if m.startswith(("froshe_flight.px4", "froshe_flight.sitl"))]
     assert offenders == []
+    sensors = set(_imports(ROOT / "froshe_flight" / "sim" / "sensors.py"))
+    assert "froshe_flight.msg" in sensors

@@ -74,7 +74,7 @@ def test_sigint_30_s_in_lands_the_fleet_and_records_what_was_measured(tmp_path):
 
 def test_a_second_signal_stops_at_once_and_still_records(tmp_path):
     """In-process, so the second signal lands while the vehicle is still descending."""
-    from ground_station.explore import ExploreOptions, run_explore
+    from froshe_flight.harness.explore import ExploreOptions, run_explore
 
     said = []
 

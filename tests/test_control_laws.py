@@ -18,7 +18,7 @@ from froshe_flight.px4.control.position_control import PositionController
 from froshe_flight.px4.control.rate_control import RateController
 from froshe_flight.px4.flight_controller import thrust_to_command
 from froshe_flight.px4.params import Params
-from froshe_flight.px4.topics import Setpoint
+from froshe_flight.msg import Setpoint
 from froshe_flight.sim.airframe import load_airframe
 from froshe_flight.vehicle import Vehicle
 

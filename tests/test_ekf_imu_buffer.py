@@ -8,7 +8,7 @@ import numpy as np
 
 from froshe_flight.px4.estimator import Ekf
 from froshe_flight.px4.params import Params
-from froshe_flight.px4.topics import BaroSample, GpsFix
+from froshe_flight.msg import BaroSample, GpsFix
 
 DT = 0.008                      # 125 Hz estimator intervals
 

@@ -12,12 +12,12 @@ from froshe_flight.clock import SimClock
 from froshe_flight.frames import GeoOrigin
 from froshe_flight.mavlink.link import LinkKind, MavlinkLink
 from froshe_flight.mavlink.transport import MemoryTransport
-from ground_station.explore import ExploreOptions, run_explore, run_explore_realtime
+from froshe_flight.harness.explore import ExploreOptions, run_explore, run_explore_realtime
 from ground_station.report import problems
 from missions.area import offset
 from missions.guard import SetpointGuard
 from missions.link import LockstepLink
-from missions.runner import Mission, MissionConfig
+from missions.mission import Mission, MissionConfig
 
 RECORD_KEYS = {"world", "strategy", "vehicles", "fleet", "truth", "seed"}
 

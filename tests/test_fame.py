@@ -9,7 +9,7 @@ import elkai
 import numpy as np
 import pytest
 
-from ground_station.explore import ExploreOptions, run_explore
+from froshe_flight.harness.explore import ExploreOptions, run_explore
 from missions.frontiers import extract_frontiers
 from missions.mapping import OccupancyGrid
 from missions.strategies import RobotState, make_strategy

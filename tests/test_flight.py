@@ -8,7 +8,7 @@ import pytest
 import shapely
 from shapely.geometry import LineString
 
-from froshe_flight.px4.topics import Setpoint
+from froshe_flight.msg import Setpoint
 from froshe_flight.fly import fly_pattern, new_flight, takeoff
 from froshe_flight.track import COLUMNS, columns
 from missions.planner import TrajectoryFollower

@@ -22,11 +22,11 @@ from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import UdpTransport
 from froshe_flight.sitl import build_fleet, build_world_fleet, run_realtime
 from froshe_flight.sim.world import generate
-from ground_station.explore import ENVIRONMENT_LIMITS
+from froshe_flight.harness.explore import ENVIRONMENT_LIMITS
 from ground_station.gs import run_gs
 from missions.preflight import failsafe_parameters
-from missions.runner import LAND_MODE as LAND
-from missions.runner import MissionConfig
+from missions.mission import LAND_MODE as LAND
+from missions.mission import MissionConfig
 from tests.sitl_harness import Relay, Run
 
 

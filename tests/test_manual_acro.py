@@ -73,10 +73,19 @@ class Pilot:
                         and unit.vehicle.dyn.height_agl_m() > 2.2)
 
 
-def test_manual_flies_as_stabilized(tmp_path):
+@pytest.fixture
+def new_pilot():
+    """Pilots made in a test, their sockets closed after it (PX4's API port 14540 freed)."""
+    made: list[Pilot] = []
+    yield lambda: made.append(Pilot()) or made[-1]
+    for pilot in made:
+        pilot.m.close()
+
+
+def test_manual_flies_as_stabilized(tmp_path, new_pilot):
     with running_fleet(1, speed_factor=SPEED, state_dir=tmp_path) as fleet:
         unit, ap = fleet.units[0], fleet.autopilots[0]
-        pilot = Pilot()
+        pilot = new_pilot()
         pilot.take_off(unit)
         pilot.fly(3.0)                                   # the hover thrust estimate settles
         assert pilot.set_mode(Px4Mode.MANUAL) == M.MAV_RESULT_ACCEPTED
@@ -97,10 +106,10 @@ def test_manual_flies_as_stabilized(tmp_path):
         assert abs(math.degrees(unit.vehicle.truth_euler()[0])) < 2.0
 
 
-def test_acro_sticks_command_body_rates_through_superexpo(tmp_path):
+def test_acro_sticks_command_body_rates_through_superexpo(tmp_path, new_pilot):
     with running_fleet(1, speed_factor=SPEED, state_dir=tmp_path) as fleet:
         unit, ap = fleet.units[0], fleet.autopilots[0]
-        pilot = Pilot()
+        pilot = new_pilot()
         # 5 m up: at hover throttle the tilting vehicle sinks (1.5 m from a 2.5 m take-off)
         for name, value in (("MC_ACRO_R_MAX", 120.0), ("MC_ACRO_EXPO", 0.4),
                             ("MC_ACRO_SUPEXPO", 0.5), ("MC_ACRO_Y_MAX", 90.0), ("MIS_TAKEOFF_ALT", 5.0)):

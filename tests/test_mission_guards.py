@@ -8,7 +8,7 @@ import math
 import os
 import time
 
-from ground_station.explore import ExploreOptions, run_explore
+from froshe_flight.harness.explore import ExploreOptions, run_explore
 
 
 def _fly(tmp_path, hook):

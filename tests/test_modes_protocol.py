@@ -7,7 +7,7 @@ from froshe_flight.mavlink.dialect import mavlink as M
 from froshe_flight.mavlink.streams import LISTED_MODES
 from froshe_flight.px4.modes import Px4Mode
 from tests.sitl_harness import running_fleet
-from tests.test_manual_acro import Pilot
+from tests.test_manual_acro import new_pilot  # noqa: F401  (the fixture)
 
 
 def _replies(pilot, kind, cmd, *params):
@@ -17,9 +17,9 @@ def _replies(pilot, kind, cmd, *params):
     return result, [m for m in pilot.msgs[start:] if m.get_type() == kind]
 
 
-def test_modes_and_protocol_version_as_px4_answers_them(tmp_path):
+def test_modes_and_protocol_version_as_px4_answers_them(tmp_path, new_pilot):
     with running_fleet(1, speed_factor=4.0, state_dir=tmp_path):
-        pilot = Pilot()
+        pilot = new_pilot()
         n = len(LISTED_MODES)
         result, every = _replies(pilot, "AVAILABLE_MODES", M.MAV_CMD_REQUEST_MESSAGE,
                                  M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0)

@@ -12,7 +12,7 @@ from shapely.geometry import Point, Polygon
 
 from froshe_flight.px4.geofence import FenceShape
 from froshe_flight.sim.world import generate
-from ground_station.explore import ExploreOptions, run_explore
+from froshe_flight.harness.explore import ExploreOptions, run_explore
 from ground_station.report import problems
 
 

@@ -18,9 +18,9 @@ from froshe_flight.mavlink.link import LinkKind
 from froshe_flight.mavlink.transport import UdpTransport
 from froshe_flight.sim.world import generate
 from froshe_flight.sitl import build_world_fleet, run_realtime
-from ground_station.explore import ENVIRONMENT_LIMITS
+from froshe_flight.harness.explore import ENVIRONMENT_LIMITS
 from ground_station.gs import run_gs
-from missions.runner import MissionConfig
+from missions.mission import MissionConfig
 from tests.sitl_harness import Relay
 
 POSCTL = 3 << 16

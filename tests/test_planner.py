@@ -212,7 +212,7 @@ def test_a_mission_keeps_its_path_when_the_route_moves_on_past_p_c():
     from froshe_flight.frames import GeoOrigin
     from froshe_flight.mavlink.transport import MemoryTransport
     from missions.link import LockstepLink
-    from missions.runner import Mission, MissionConfig
+    from missions.mission import Mission, MissionConfig
 
     origin = GeoOrigin(47.0, 8.0, 400.0)
     latlon = np.array([origin.to_geodetic(x, y, 0)[:2] for x, y in AREA])

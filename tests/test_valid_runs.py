@@ -5,9 +5,9 @@ import pytest
 
 from froshe_flight.cli import EXIT_INVALID, _outcome_code
 from froshe_flight.mavlink.dialect import mavlink as M
-from ground_station.explore import ExploreOptions, run_explore
+from froshe_flight.harness.explore import ExploreOptions, run_explore
 from ground_station.report import summary_table
-from missions.runner import State
+from missions.mission import State
 from missions.strategies import STRATEGY_NAMES
 
 

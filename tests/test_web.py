@@ -126,7 +126,7 @@ def test_page_shows_the_fleet_follows_its_states_and_aborts_one_vehicle(watched_
 
 @needs_browser
 def test_a_link_killed_mid_run_is_an_alert_within_2_s(browser, tmp_path):
-    script = ("from pathlib import Path; from ground_station.explore import ExploreOptions, run_explore; "
+    script = ("from pathlib import Path; from froshe_flight.harness.explore import ExploreOptions, run_explore; "
               "from ground_station.operator import WebOptions; "
               f"run_explore(ExploreOptions(world='grass', area_m2=1600, vehicles=3, seed=0, out=Path({str(tmp_path)!r}), "
               "cut_link_of=1, cut_link_at_s=25.0, web=WebOptions(port=0, control=True), pace=6.0))")
@@ -364,7 +364,7 @@ def test_alerts_come_from_what_the_ground_station_hears():
     from ground_station.alerts import AlertWatcher
     from ground_station.coordinator import Coordinator
     from missions.link import LockstepLink
-    from missions.runner import LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
+    from missions.mission import LINK_LOST_S, OFFBOARD_MODE, Mission, MissionConfig, State
     from missions.strategies import make_strategy
 
     clock = SimClock(250)

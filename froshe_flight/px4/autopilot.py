@@ -25,7 +25,7 @@ from froshe_flight.mavlink.mission import MissionServer
 from froshe_flight.mavlink.parameters import ParamServer
 from froshe_flight.mavlink.signing import Signing
 from froshe_flight.px4.modes import Px4Mode
-from froshe_flight.px4.topics import NAN, AttitudeTarget, Setpoint
+from froshe_flight.msg import NAN, AttitudeTarget, Setpoint
 
 M = mavlink
 INT32_MAX = 2 ** 31 - 1

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from froshe_flight.mavlink.dialect import mavlink
 
 from froshe_flight.px4.battery import Battery
-from froshe_flight.px4.topics import Setpoint
+from froshe_flight.msg import Setpoint
 from froshe_flight.px4.geofence import Geofence
 from froshe_flight.px4.manual_control import ManualControl
 from froshe_flight.px4.modes import FLOWN_MODES, MANUAL_INPUT_MODES, LandedState, Px4Mode

@@ -30,7 +30,7 @@ from froshe_flight.frames import (G_M_S2, GeoOrigin, euler_from_quat, quat_from_
 from froshe_flight.jit import kernel
 from froshe_flight.px4.declination import declination_rad
 from froshe_flight.px4.params import Params
-from froshe_flight.px4.topics import BaroSample, GpsFix
+from froshe_flight.msg import BaroSample, GpsFix
 
 _PX4_PREDICT_S = 0.01   # EKF2_PREDICT_US: PX4's noise figures are per 10 ms prediction step
 

@@ -23,7 +23,7 @@ from froshe_flight.px4.hover_thrust_estimator import HoverThrustEstimator, hte_u
 from froshe_flight.px4.params import Params
 from froshe_flight.px4.control.position_control import PositionController
 from froshe_flight.px4.control.rate_control import ROW_SAT, ROW_TORQUE, RateController, rate_pid
-from froshe_flight.px4.topics import AttitudeTarget, BaroSample, GpsFix, SensorBus, Setpoint
+from froshe_flight.msg import AttitudeTarget, BaroSample, GpsFix, SensorBus, Setpoint
 
 
 _ESC_RANGE = tuple((f"SIM_GZ_EC_MIN{i + 1}", f"SIM_GZ_EC_MAX{i + 1}") for i in range(MAX_ROTORS))

@@ -19,7 +19,7 @@ import math
 
 from froshe_flight.frames import G_M_S2, quat_from_euler
 from froshe_flight.px4.modes import Px4Mode
-from froshe_flight.px4.topics import NAN, AttitudeTarget, Setpoint
+from froshe_flight.msg import NAN, AttitudeTarget, Setpoint
 
 
 def _deadzone(x: float, dz: float) -> float:

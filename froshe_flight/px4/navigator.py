@@ -17,7 +17,7 @@ from froshe_flight.px4.mission import Mission
 from froshe_flight.px4.modes import Px4Mode
 from froshe_flight.px4.motion_planning import Limits, PositionSmoothing, TrajectorySetpoint
 from froshe_flight.px4.params import Params
-from froshe_flight.px4.topics import NAN, Setpoint
+from froshe_flight.msg import NAN, Setpoint
 
 BRAKE_FACTOR = 1.3        # FlightTaskAuto: emergency braking beyond 1.3 x the speed limits
 YAW_RATE_TAU_S = 0.2      # FlightTaskAuto: low-pass of the yaw-rate feed-forward

@@ -13,7 +13,7 @@ import numpy as np
 
 from froshe_flight.frames import quat_to_dcm, rotate_transposed
 from froshe_flight.jit import kernel
-from froshe_flight.px4.topics import BaroSample, GpsFix
+from froshe_flight.msg import BaroSample, GpsFix
 from froshe_flight.sim.dynamics import JSBSimDynamics
 from froshe_flight.sim.magnetic_field import WorldMagneticModel
 

@@ -20,7 +20,7 @@ from froshe_flight.frames import G_M_S2
 from froshe_flight.jit import kernel
 from froshe_flight.px4.control.mathlib import clip_k, hypot, lpf_alpha
 from froshe_flight.px4.params import Params
-from froshe_flight.px4.topics import Setpoint
+from froshe_flight.msg import Setpoint
 
 
 # the entries of PositionController.gains

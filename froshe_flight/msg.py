@@ -1,10 +1,12 @@
-"""The messages the flight software exchanges, as PX4's uORB topics do.
+"""The messages the flight software exchanges, as PX4's uORB topics do, kept apart from both
+the world and the flight software as PX4's `msg/` is.
 
 Sensor samples come in (`sensor_gps`, `sensor_baro`, the IMU and magnetometer as FRD
 tuples), setpoints flow between the modules (`trajectory_setpoint`,
 `vehicle_attitude_setpoint`), actuator commands go out. A `SensorBus` is what the flight
 controller polls for samples when its tasks fall due, as PX4's drivers poll their chips: in
-simulation the world provides one, on hardware the drivers would.
+simulation the world provides one, on hardware the drivers would. `sim/` and `px4/` both
+import this module; neither imports the other.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """`froshe explore`: vehicles, emulated autopilots, missions and the ground station in one
 process, in lockstep, MAVLink travelling as encoded bytes through in-memory links.
 
-This module is the harness, the composition root: the one place that sees both sides. It
+This module is the harness's composition root (with the CLI, the one place that sees both sides). It
 builds the simulated fleet (froshe_flight), connects one mission per vehicle over MAVLink,
 and measures simulation-only truth (collisions, true coverage) that no strategy ever sees.
 """
@@ -32,7 +32,7 @@ from missions.area import distance_outside
 from missions.link import LockstepLink
 from missions.map_picture import render_live_map
 from missions.mapping import truth_coverage, truth_reachable_free
-from missions.runner import Mission, MissionConfig, State
+from missions.mission import Mission, MissionConfig, State
 from missions.strategies import make_strategy
 
 ENVIRONMENT_LIMITS = {                     # paper, RESULTS/Setup: (v, a) horizontal; vertical
