@@ -1,4 +1,6 @@
-"""Whose the vehicle is: the modes the mission commanded, a pilot's take-over, a lost link and the resume after it."""
+"""Whose the vehicle is: the modes the mission commanded, a pilot's take-over, a lost link and the
+resume after it.
+"""
 from __future__ import annotations
 
 from missions.mission.states import HOLD_MODE, State, TAKEOFF_MODE, mode_label
@@ -24,7 +26,7 @@ class ControlGate:
 
 
 class PilotAuthority:
-    """Whose the vehicle is: the modes the mission commanded, a pilot's take-over, a lost link and the resume after it. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _expect(self, *modes) -> None:
         """The mission just commanded a mode change: the mode now and `modes` are its own

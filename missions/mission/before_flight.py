@@ -1,4 +1,6 @@
-"""Connect, wait for health and home, configure, upload the fence, arm: the phases before the vehicle leaves the ground."""
+"""Connect, wait for health and home, configure, upload the fence, arm: the phases before the
+vehicle leaves the ground.
+"""
 from __future__ import annotations
 
 import math
@@ -15,7 +17,7 @@ from missions.mission.states import HOLD_MODE, State, TAKEOFF_MODE
 
 
 class BeforeFlight:
-    """Connect, wait for health and home, configure, upload the fence, arm: the phases before the vehicle leaves the ground. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _s_connect(self, now):
         if self.custom_mode is not None:

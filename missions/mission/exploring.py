@@ -5,7 +5,7 @@ import math
 
 
 class Exploring:
-    """Targets from the coordinator flown through (carrot) or to rest (goto). (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def assign(self, target_map_xy, onward=()) -> None:
         """A new exploration target from the coordinator (map frame), or None to hold.

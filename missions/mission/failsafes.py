@@ -1,4 +1,6 @@
-"""The mission's own guards (battery, LiDAR) and what it does when PX4's failsafes take the vehicle: follow, recover inside the area, or land."""
+"""The mission's own guards (battery, LiDAR) and what it does when PX4's failsafes take the
+vehicle: follow, recover inside the area, or land.
+"""
 from __future__ import annotations
 
 import math
@@ -11,7 +13,7 @@ from missions.mission.states import HOLD_MODE, LAND_MODE, RTL_MODE, State, mode_
 
 
 class Failsafes:
-    """The mission's own guards (battery, LiDAR) and what it does when PX4's failsafes take the vehicle: follow, recover inside the area, or land. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _guards(self, now) -> bool:
         """The mission's own guards while it flies the vehicle: the battery (low: home along
@@ -53,7 +55,6 @@ class Failsafes:
                    ("failsafe" in str(text).lower() or "fence" in str(text).lower())
                    for t, severity, text in self.status_texts[-8:])
 
-    # --- the autopilot's failsafes ---------------------------------------------------------
     def _autopilot_took_over(self) -> None:
         """The vehicle left OFFBOARD on its own: apply the rule of the module docstring."""
         self._allowed, self._settled = {self.custom_mode}, set()      # the failsafe's mode, known

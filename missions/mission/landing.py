@@ -7,7 +7,7 @@ from missions.mission.states import LAND_MODE, RTL_MODE, State
 
 
 class Landing:
-    """Land, abort, done: the vehicle brought down and disarmed. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _land(self, why: str) -> None:
         self.cmd.send(M.MAV_CMD_NAV_LAND)

@@ -7,7 +7,7 @@ from missions.mission.states import State
 
 
 class Returning:
-    """Home along a planned path, then land over it. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _go_home(self, why: str) -> None:
         hn, he = self.home_local_xy()

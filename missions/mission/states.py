@@ -1,4 +1,5 @@
-"""The mission's states by name, and the PX4 modes it commands and reads (HEARTBEAT custom_mode)."""
+"""The mission's states by name, and the PX4 modes it commands and reads (HEARTBEAT custom_mode).
+"""
 from __future__ import annotations
 
 import enum

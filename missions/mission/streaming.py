@@ -10,7 +10,7 @@ from missions.mission.config import SETPOINT_HZ
 
 
 class Streaming:
-    """The guarded setpoint stream at SETPOINT_HZ, and the planned path it follows. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _stream(self, pos, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
         out = self.guard.check(pos, vel, acc)

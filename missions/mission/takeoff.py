@@ -1,4 +1,6 @@
-"""PX4's take-off, then the setpoint stream and the switch to OFFBOARD, climbing to the band's altitude."""
+"""PX4's take-off, then the setpoint stream and the switch to OFFBOARD, climbing to the band's
+altitude.
+"""
 from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as M
@@ -8,7 +10,7 @@ from missions.mission.states import HOLD_MODE, OFFBOARD_MODE, State, TAKEOFF_MOD
 
 
 class Takeoff:
-    """PX4's take-off, then the setpoint stream and the switch to OFFBOARD, climbing to the band's altitude. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     def _s_takeoff(self, now):
         if not self.armed and self.in_state_s() > 3.0:

@@ -21,7 +21,7 @@ _UNUSED_STREAMS = (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ODOMETRY, M.MA
 
 
 class Telemetry:
-    """What the mission knows of its vehicle: MAVLink messages in, the state they give. (Part of `Mission`.)"""
+    """Part of `Mission`; the module docstring says what it does."""
 
     @property
     def last_warning(self) -> str:
@@ -48,7 +48,6 @@ class Telemetry:
     def height_m(self) -> float:
         return (self.home[3] - self.pos[2]) if (self.home and self.pos) else 0.0
 
-    # --- incoming ------------------------------------------------------------------------
     def _handle(self, m) -> None:
         t = m.get_type()
         if self.state == State.CONNECT and t == "HEARTBEAT" and m.get_srcComponent() == 1 \

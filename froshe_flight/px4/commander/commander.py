@@ -1,4 +1,5 @@
-"""PX4 commander behaviour: arming checks, modes, land detector, failsafes, geofence.
+"""PX4 commander behaviour: modes, arming, home and the commands (its checks, failsafes and land
+detector are parts of their own).
 
 Answers every command with the MAV_RESULT PX4 gives and queues STATUSTEXT events for the
 MAVLink side. Time is the simulation clock; wall-time timeouts of PX4 (offboard proof of
@@ -11,37 +12,21 @@ from collections import deque
 from dataclasses import dataclass
 
 from froshe_flight.mavlink.dialect import mavlink
-
-from froshe_flight.px4.battery import Battery
 from froshe_flight.msg import Setpoint
+from froshe_flight.px4.battery import Battery
+from froshe_flight.px4.commander.answers import (ACCEPTED, CRITICAL, DENIED, EMERGENCY, INFO, TEMPORARILY_REJECTED,
+                                                 UNSUPPORTED, WARNING)
+from froshe_flight.px4.commander.arming_checks import NEEDS_POSITION, ArmingChecks
+from froshe_flight.px4.commander.failsafe import Failsafes
+from froshe_flight.px4.commander.land_detector import LandDetector
+from froshe_flight.px4.flight_controller import FlightController
 from froshe_flight.px4.geofence import Geofence
 from froshe_flight.px4.manual_control import ManualControl
-from froshe_flight.px4.modes import FLOWN_MODES, MANUAL_INPUT_MODES, LandedState, Px4Mode
-from froshe_flight.px4.navigator import Navigator, RtlPhase
-from froshe_flight.px4.flight_controller import FlightController
+from froshe_flight.px4.modes import FLOWN_MODES, LandedState, MANUAL_INPUT_MODES, Px4Mode
+from froshe_flight.px4.navigator import Navigator
 
-ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-DENIED = mavlink.MAV_RESULT_DENIED
-TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
-FAILED = mavlink.MAV_RESULT_FAILED
-
-INFO, WARNING, CRITICAL, EMERGENCY = (mavlink.MAV_SEVERITY_INFO, mavlink.MAV_SEVERITY_WARNING,
-                                      mavlink.MAV_SEVERITY_CRITICAL, mavlink.MAV_SEVERITY_EMERGENCY)
 FORCE_MAGIC = 21196
-
-# COM_OBL_RC_ACT / GF_ACTION / battery action -> mode; without RC the manual fall-backs are Hold
-_OBL_ACTION = {0: Px4Mode.AUTO_LOITER, 1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_LOITER,
-               3: Px4Mode.AUTO_RTL, 4: Px4Mode.AUTO_LAND, 5: Px4Mode.AUTO_LOITER}
-
-
-# NAV_RCL_ACT / NAV_DLL_ACT (1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm) -> the action
-# codes of _failsafe_action / _OBL_ACTION
-_NAV_ACTION = {1: 1, 2: 3, 3: 4, 5: 6, 6: 7}
 BATTERY_UNIT = mavlink.FAILURE_UNIT_SYSTEM_BATTERY
-# modes PX4 flies on the position estimate (a Land descends on what is left of it)
-_NEEDS_POSITION = {Px4Mode.POSCTL, Px4Mode.ORBIT, Px4Mode.AUTO_LOITER, Px4Mode.AUTO_MISSION, Px4Mode.AUTO_RTL,
-                   Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD}
 
 
 @dataclass
@@ -53,7 +38,7 @@ class Home:
     yaw: float
 
 
-class Commander:
+class Commander(ArmingChecks, Failsafes, LandDetector):
     def __init__(self, fc: FlightController, timeout_scale: float = 1.0):
         self.fc = fc
         self.params = fc.params
@@ -89,7 +74,6 @@ class Commander:
         self._delayed: tuple[Px4Mode, float] | None = None
         self._start_delay_s = self._configured_delay_s = float(self.params["COM_FAIL_ACT_T"])
 
-    # --- helpers ------------------------------------------------------------------------
     @property
     def now(self) -> float:
         return self.fc.clock.time_s
@@ -118,49 +102,6 @@ class Commander:
     def local_from_global(self, lat_deg: float, lon_deg: float, alt_m: float):
         origin = self.fc.ekf.origin
         return origin.to_ned(math.radians(lat_deg), math.radians(lon_deg), alt_m)
-
-    # --- arming ------------------------------------------------------------------------
-    def arming_failure(self) -> str | None:
-        st = self.fc.ekf.status
-        if not st.attitude_ok:
-            return "Arming denied: attitude estimate not ready"
-        gnss_ok = st.gps_checks_ok and st.gps_fusing
-        if not gnss_ok and self.params["COM_ARM_WO_GPS"] == 0:
-            return "Arming denied: GPS fix too low"
-        if self.mode in _NEEDS_POSITION:
-            # PX4's mode requirements: these modes fly on a position estimate and home
-            if not st.converged:
-                return "Arming denied: position estimate not converged"
-            if self.home is None:
-                return "Arming denied: home position not set"
-        if self.battery.remaining < self.params["BAT_CRIT_THR"]:
-            return "Arming denied: battery critically low"
-        if self.params["NAV_DLL_ACT"] and not self.data_link_ok():
-            return "Arming denied: no connection to the ground control station"
-        if self.params["GF_ACTION"] and self.home is not None and self._fence_breach() is not None:
-            return "Arming denied: vehicle outside geofence"
-        if self.mode not in FLOWN_MODES or (self.mode in MANUAL_INPUT_MODES and
-                                            not self.manual_available()):
-            return "Arming denied: manual control lost"
-        if self.mode == Px4Mode.AUTO_MISSION and not self.navigator.mission.valid:
-            return "Arming denied: no valid mission"
-        if self.mode == Px4Mode.OFFBOARD and not self.offboard_signal_ok():
-            return "Arming denied: offboard signal lost"
-        return None
-
-    def gcs_heartbeat(self, now_s: float) -> None:
-        if self._gcs_lost:
-            self.say(INFO, "Data link regained")
-        self._gcs_heard_s, self._gcs_lost = now_s, False
-
-    def data_link_ok(self) -> bool:
-        """A GCS heartbeat within COM_DL_LOSS_T (scaled with the SITL speed, as PX4)."""
-        return self._gcs_heard_s is not None and \
-            self.now - self._gcs_heard_s <= self.params["COM_DL_LOSS_T"] * self.timeout_scale
-
-    @property
-    def armable(self) -> bool:
-        return not self.armed and self.arming_failure() is None
 
     def arm(self, force: bool = False) -> int:
         if self.armed:
@@ -207,7 +148,6 @@ class Commander:
         self.say(EMERGENCY, "Flight termination active")
         return ACCEPTED
 
-    # --- home ---------------------------------------------------------------------------
     def _set_home_here(self) -> None:
         lat, lon, alt = self.global_position()
         self.home = Home(lat, lon, alt, self._pos(), self._yaw())
@@ -222,7 +162,6 @@ class Commander:
     def home_ned(self):
         return self.home.ned if self.home else self._pos()
 
-    # --- modes --------------------------------------------------------------------------
     def manual_available(self) -> bool:
         """Stick input present, or not required (COM_RC_IN_MODE 4: no manual control)."""
         return self.params["COM_RC_IN_MODE"] == 4 or self.manual.present(self.now, self.timeout_scale)
@@ -339,7 +278,6 @@ class Commander:
             self.navigator.cruise_m_s = None
         return ACCEPTED
 
-    # --- offboard -----------------------------------------------------------------------
     def offboard_setpoint(self, sp: Setpoint) -> None:
         if not sp.is_valid():
             self.invalid_setpoints += 1
@@ -349,7 +287,6 @@ class Commander:
         self._offboard_last = self.now
         self._offboard_sp = sp
 
-    # --- the periodic update (position-control rate) -------------------------------------
     def update(self) -> None:
         v = self.fc
         self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
@@ -412,7 +349,6 @@ class Commander:
             self.navigator.reposition((t[0], t[1], self.home.ned[2] - (alt_amsl - self.home.alt_m)))
         return result
 
-    # --- mission --------------------------------------------------------------------------
     def start_mission(self, first: float) -> int:
         """MAV_CMD_MISSION_START: mission mode (from item `first` if >= 0), arming if needed."""
         m = self.navigator.mission
@@ -437,120 +373,6 @@ class Commander:
             self._enter(Px4Mode.AUTO_MISSION)             # fly to the new current item
         return True
 
-    def _land_detector(self) -> None:
-        v, p = self.fc, self.params
-        now = self.now
-        if not v.armed:
-            self.landed, self.landed_state = True, LandedState.ON_GROUND
-            return
-        h = self.height_above_home()
-        vz = v.ekf.v[2]
-        vxy = math.hypot(v.ekf.v[0], v.ekf.v[1])
-        if self.landed:
-            if h > 0.5 or (vz < -0.3 and v.thrust_sp > 0.5 * p["MPC_THR_HOVER"]):
-                self.landed = False
-                self._flew = True
-                self._ground_since = now
-                self.say(INFO, "Takeoff detected")
-        else:
-            on_ground = (h < 0.4 and abs(vz) < p["LNDMC_Z_VEL_MAX"] and vxy < p["LNDMC_XY_VEL_MAX"]
-                         and v.thrust_sp < 0.9 * p["MPC_THR_HOVER"])
-            if not on_ground:
-                self._ground_since = now
-            elif now - self._ground_since >= p["LNDMC_TRIG_TIME"]:
-                self.landed = True
-                self._landed_since = now
-                self.say(INFO, "Landing detected")
-                self.navigator.mission_landed()
-        if self.landed:
-            self.landed_state = LandedState.ON_GROUND
-        elif self.mode == Px4Mode.AUTO_TAKEOFF:
-            self.landed_state = LandedState.TAKEOFF
-        elif self.mode == Px4Mode.AUTO_LAND or (self.mode == Px4Mode.AUTO_RTL and
-                                                self.navigator.rtl_phase == RtlPhase.LAND):
-            self.landed_state = LandedState.LANDING
-        else:
-            self.landed_state = LandedState.IN_AIR
-        # auto-disarm: COM_DISARM_LAND after landing, COM_DISARM_PRFLT if never taking off
-        if self.landed:
-            if self._flew:
-                wait, since, why = p["COM_DISARM_LAND"], self._landed_since, "Disarmed after landing"
-            else:
-                wait, since, why = (p["COM_DISARM_PRFLT"], self._armed_at,
-                                    "Disarmed by auto preflight disarming")
-            if wait > 0 and now - since >= wait:
-                self.disarm(force=True, reason=why)
-
-    def _failsafes(self) -> None:
-        p = self.params
-        # offboard loss
-        if self.mode == Px4Mode.OFFBOARD and \
-                self.now - self._offboard_last > p["COM_OF_LOSS_T"] * self.timeout_scale:
-            action = int(p["COM_OBL_RC_ACT"])
-            self.say(CRITICAL, "Failsafe: offboard control lost")
-            self._failsafe_action(action, _OBL_ACTION)
-            self._offboard_sp = None
-        # manual control loss (COM_RC_LOSS_T) in a mode flown from the sticks -> NAV_RCL_ACT
-        lost = self.mode in MANUAL_INPUT_MODES and not self.manual_available()
-        if lost and not self._manual_lost:
-            self.say(CRITICAL, "Failsafe: manual control lost")
-            action = int(p["NAV_RCL_ACT"])
-            if action:
-                self._failsafe_action(_NAV_ACTION.get(action, 1), _OBL_ACTION, delay=True)
-        self._manual_lost = lost
-        # data link loss: no GCS heartbeat for COM_DL_LOSS_T -> NAV_DLL_ACT (once per loss)
-        # (PX4 ignores it while the user has the vehicle landing)
-        if p["NAV_DLL_ACT"] and self._gcs_heard_s is not None and not self._gcs_lost and \
-                not self.data_link_ok() and self.intended_mode != Px4Mode.AUTO_LAND:
-            self._gcs_lost = True
-            self.say(CRITICAL, "Failsafe: ground station connection lost")
-            self._failsafe_action(_NAV_ACTION.get(int(p["NAV_DLL_ACT"]), 1),
-                                  _OBL_ACTION, delay=True)
-        # position loss: dead reckoning beyond EKF2_NOAID_TOUT in a mode that needs it
-        if not self.landed and self.mode in _NEEDS_POSITION and \
-                self.fc.ekf.aiding_lost_us > p["EKF2_NOAID_TOUT"]:
-            self.say(CRITICAL, "Failsafe: no position estimate, landing")
-            self._failsafe_action(4, _OBL_ACTION)
-        # geofence
-        if self.home is not None and not self.landed:
-            self._geofence(p)
-        # battery
-        rem = self.battery.remaining
-        level = 3 if rem < p["BAT_EMERGEN_THR"] else 2 if rem < p["BAT_CRIT_THR"] else \
-            1 if rem < p["BAT_LOW_THR"] else 0
-        if level > self._battery_warned:
-            self._battery_warned = level
-            self.say(CRITICAL if level > 1 else WARNING,
-                     ("Low", "Critical", "Emergency")[level - 1] + " battery level!")
-            act = int(p["COM_LOW_BAT_ACT"])
-            if level >= 2 and act == 2:
-                self._failsafe_action(4, _OBL_ACTION, delay=True)
-            elif level == 2 and act == 3:
-                self._failsafe_action(3, _OBL_ACTION, delay=True)
-            elif level == 3 and act == 3:
-                self._failsafe_action(4, _OBL_ACTION, delay=True)
-
-    def _fence_breach(self) -> str | None:
-        pos, h = self._pos(), self.home.ned
-        return self.geofence.check(self.params, pos[0] - h[0], pos[1] - h[1], h[2] - pos[2],
-                                   pos[0], pos[1])
-
-    def _geofence(self, p) -> None:
-        reason = self._fence_breach()
-        if reason is None:
-            self.geofence.breached = False
-            return
-        if self.geofence.breached:
-            return
-        self.geofence.breached = True
-        self.geofence.breaches += 1
-        self.say(CRITICAL, reason)
-        action = int(p["GF_ACTION"])
-        if action == 4:
-            self.terminate()
-        elif action >= 2:       # PX4: a fence Hold may be left by a mode switch at once, no delay
-            self._failsafe_action({2: 5, 3: 3, 5: 4}[action], _OBL_ACTION, delay=action != 2)
-
     @property
     def intended_mode(self) -> Px4Mode:
         """The mode the user asked for (PX4's nav_state_user_intention): a failsafe flies
@@ -563,7 +385,7 @@ class Commander:
         for mode in FLOWN_MODES:
             if mode in MANUAL_INPUT_MODES and not self.manual_available():
                 continue
-            if mode in _NEEDS_POSITION and not st.converged:
+            if mode in NEEDS_POSITION and not st.converged:
                 continue
             if mode in (Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND, Px4Mode.AUTO_TAKEOFF) and \
                     self.home is None:
@@ -574,47 +396,3 @@ class Commander:
                 continue
             out.add(mode)
         return out
-
-    def _failsafe_action(self, action: int, table, delay: bool = False) -> None:
-        """Fly the failsafe `action`. `delay`: a failsafe PX4 lets the user take over from
-        (its ActionOptions' Auto takeover: link, RC and battery losses, fence Return/Land)
-        holds for COM_FAIL_ACT_T first, unless already in a failsafe beyond Hold or Hold
-        cannot fly; the offboard-loss and position-loss mode fall-backs act at once."""
-        if action == 6:
-            self.terminate()
-            return
-        if action == 7:
-            self.disarm(force=True, reason="Failsafe: disarmed")
-            return
-        mode = table.get(action, Px4Mode.AUTO_LOITER)
-        if not self.failsafe:
-            self._intended = self.mode
-        beyond_hold = self.failsafe and self.mode != Px4Mode.AUTO_LOITER
-        hold_flies = self.fc.ekf.status.converged
-        if delay and mode != Px4Mode.AUTO_LOITER and self.params["COM_FAIL_ACT_T"] > 0.1 and \
-                not beyond_hold and hold_flies and self._delayed is None:
-            wait = self._start_delay_s
-            self._delayed = (mode, self.now + wait)
-            self.failsafe = True
-            self.say(CRITICAL, f"Failsafe activated: entering Hold for {int(wait + 0.5)} seconds")
-            self._enter(Px4Mode.AUTO_LOITER)
-            return
-        self._delayed = None
-        self.failsafe = True
-        self._enter(mode)
-
-    def _failsafe_delay(self) -> None:
-        """Run out a COM_FAIL_ACT_T Hold, then fly its action. As PX4's framework, the delay
-        a next failsafe gets shrinks while one runs and grows back at a quarter of the rate
-        (so a toggling condition still reaches its action)."""
-        configured = float(self.params["COM_FAIL_ACT_T"])
-        if configured != self._configured_delay_s:         # PX4 updateParams: refill the pot
-            self._configured_delay_s = self._start_delay_s = configured
-        if self._delayed is None:
-            self._start_delay_s = min(configured, self._start_delay_s + self.dt / 4)
-            return
-        self._start_delay_s = max(0.0, self._start_delay_s - self.dt)
-        mode, due = self._delayed
-        if self.now + 1e-9 >= due:
-            self._delayed = None
-            self._enter(mode)
