@@ -287,16 +287,16 @@ def test_saved_one_two_uav_grid_is_its_table():
     assert markdown(summarise(rows), _versions(rows)) == (folder / "table.md").read_text()
 
 
-def _readme_copies(table: str, starts: tuple[str, ...]) -> list[str]:
-    """The lines of a saved grid's table.md that the README quotes, missing from it."""
-    readme = (ROOT / "README.md").read_text()
+def _page_copies(table: str, starts: tuple[str, ...], page: str = "docs/paper-comparison.md") -> list[str]:
+    """The lines of a saved grid's table.md that the page quotes, missing from it."""
+    readme = (ROOT / page).read_text()
     quoted = [line for line in table.splitlines() if line.startswith(starts)]
     assert quoted, starts
     return [line for line in quoted if line not in readme]
 
 
-def test_readme_quotes_the_heldout_re_flight_as_its_table_says():
-    """*Reproducing the paper* quotes the pre-registered re-flight's table.md: every cell's
+def test_the_comparison_page_quotes_the_heldout_re_flight_as_its_table_says():
+    """docs/paper-comparison.md, *Reproducing the paper*, quotes the pre-registered re-flight's table.md: every cell's
     comparison with each headline baseline and the best, the mean over the cells and its
     verdict, and how the time went; the rows are all valid, all landed, no contact."""
     folder = ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19"
@@ -307,8 +307,8 @@ def test_readme_quotes_the_heldout_re_flight_as_its_table_says():
     table = (folder / "table.md").read_text()
     headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
     how = table.split("## How the time went\n")[1].split("\n## ")[0]
-    assert _readme_copies(headline, ("| forest |", "| grass |", "**Mean over")) == []
-    assert _readme_copies(how, ("| forest |", "| grass |")) == []
+    assert _page_copies(headline, ("| forest |", "| grass |", "**Mean over")) == []
+    assert _page_copies(how, ("| forest |", "| grass |")) == []
 
 
 def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
@@ -332,11 +332,11 @@ def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
     assert group["vehicles"] == 3 and all(len(c["common_seeds"]) == 9 for c in group["cells"])
 
 
-def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
+def test_saved_setpoint_feed_forward_reflight_is_what_its_page_says():
     """docs/results/setpoint-feed-forward: the 105 held-out runs flown again with the strict
     step and the acceleration feed-forward, all completed and landed, no contact, none
-    closer to a trunk than the same runs with the stream before; the README's rows are the
-    ones the rows give."""
+    closer to a trunk than the same runs with the stream before; docs/setpoint-stream.md's rows
+    are the ones the rows give."""
     folder = ROOT / "docs" / "results" / "setpoint-feed-forward"
     rows, problems, _ = read_rows(folder / "results.jsonl")
     assert problems == [] and len(rows) == 105 and all(r["all_landed_disarmed"] for r in rows)
@@ -360,7 +360,7 @@ def test_saved_setpoint_feed_forward_reflight_is_what_the_readme_says():
     assert round(statistics.median(b["min_clearance_m"] for _, b in forest), 2) == 0.71
     change = [(r["exploration_time_s"] - b["exploration_time_s"]) / b["exploration_time_s"] for r, b in pairs]
     assert round(-100 * statistics.mean(change), 1) == 3.4 and sum(c < 0 for c in change) == 67
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "setpoint-stream.md").read_text()
     assert "| closest approach to a trunk (median of the valid forest runs) | 0.546 m (0.76 m) | 0.499 m (0.71 m) |" in readme
     assert "| exploration time, valid pairs | 3.4 % shorter on average (67 of 100 runs faster) | |" in readme
 

@@ -1,7 +1,7 @@
 """Full stack over non-convex areas: no fence excursion, no geofence failsafe, everyone landed;
 and a vehicle the autopilot's geofence takes out of OFFBOARD is recovered or landed, never
-left hovering. (The whole shape x seed x strategy x fleet matrix is a measurement in the
-README, `benchmarks/paper_grid.py --shapes`; here a handful of its combinations.)"""
+left hovering. (The whole shape x seed x strategy x fleet matrix is a measurement in
+docs/results/README.md, `froshe bench paper --shapes`; here a handful of its combinations.)"""
 from __future__ import annotations
 
 import re
