@@ -11,7 +11,7 @@ ALLOWED = ("froshe_flight.mavlink.link", "froshe_flight.mavlink.transport",
            "froshe_flight.mavlink.obstacle_distance", "froshe_flight.mavlink.parameters",
            "froshe_flight.frames", "froshe_flight.jit")
 # the two places that join both sides: the lockstep harness and the CLI that dispatches to it
-JOINERS = {ROOT / "froshe_flight" / "cli.py", *(ROOT / "froshe_flight" / "harness").rglob("*.py")}
+JOINERS = {*(ROOT / "froshe_flight" / "cli").rglob("*.py"), *(ROOT / "froshe_flight" / "harness").rglob("*.py")}
 
 
 def _imports(path: Path):

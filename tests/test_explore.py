@@ -179,7 +179,7 @@ def test_scans_can_come_over_a_separate_lidar_connection(tmp_path):
 def test_a_stalled_record_says_what_happened_to_each_vehicle():
     """The run the issue reported: 63.9 % explored, a vehicle left hovering, exit status 0 and
     'explored 63.9 % in None s'. The summary, the reason and the exit status now say it."""
-    from froshe_flight.cli import _outcome_code
+    from froshe_flight.cli import outcome_code
     from ground_station.report import conclude, summary_table
     rec = {"fleet": {"exploration_time_s": None, "explored_fraction": 0.639, "sim_time_s": 123.0},
            "truth": {"coverage_reachable": 0.64, "min_trunk_clearance_m": 0.6, "collisions": 0,
@@ -198,7 +198,7 @@ def test_a_stalled_record_says_what_happened_to_each_vehicle():
     assert "vehicle 1: landed and disarmed (over home) -- landed, disarmed" in text
     assert problems(rec) == ["explored 63.9 %, short of the 99 % target",
                              "vehicle 0 still in recover at the end of the run (armed), ended in the air, armed"]
-    assert (rec["completed"], rec["status"], _outcome_code(rec)) == (False, "incomplete", 3)
+    assert (rec["completed"], rec["status"], outcome_code(rec)) == (False, "incomplete", 3)
     assert rec["reason"] == ("time cap 123 s reached; explored 63.9 %, short of the 99 % target; "
                              "vehicle 0 still in recover at the end of the run (armed), ended in the air, armed; "
                              "vehicle 0: 1 autopilot failsafe (AUTO.LOITER: 'Geofence violated') -> recover; "

@@ -3,7 +3,7 @@ frontier processor's rate and latency are honoured whatever the strategy."""
 import numpy as np
 import pytest
 
-from froshe_flight.cli import EXIT_INVALID, _outcome_code
+from froshe_flight.cli import EXIT_INVALID, outcome_code
 from froshe_flight.mavlink.dialect import mavlink as M
 from froshe_flight.harness.explore import ExploreOptions, run_explore
 from ground_station.report import summary_table
@@ -30,7 +30,7 @@ def test_a_vehicle_whose_take_off_fails_makes_the_run_invalid(tmp_path):
     assert rec["fleet"]["explored_fraction"] >= 0.99          # vehicle 1 alone finished it
     assert (rec["valid"], rec["completed"], rec["status"]) == (False, False, "invalid")
     assert "vehicle 0 took no part in the exploration" in rec["reason"]
-    assert _outcome_code(rec) == EXIT_INVALID == 4
+    assert outcome_code(rec) == EXIT_INVALID == 4
     assert summary_table(rec).splitlines()[-1].startswith("result: INVALID - vehicle 0 took no part")
 
 
