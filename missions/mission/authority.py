@@ -106,8 +106,7 @@ class PilotAuthority:
             self._reposition(self._recover_xy)
             self._go(State.RECOVER, f"{why}; on to the recovery point")
         else:                                        # airborne: take back OFFBOARD control
-            self.guard.reset_to(self.pos)
-            self._hold = tuple(self.pos)
+            self._stream_from_here()
             self._go(State.PRESTREAM, f"{why}; airborne: taking back OFFBOARD control")
 
     def _s_link_lost(self, now):

@@ -121,8 +121,7 @@ class Failsafes:
         speed = math.hypot(*self.vel_xy)
         if self.position_map is not None and math.dist(self.position_map, self._recover_xy) < 0.5 \
                 and speed < 0.3:
-            self.guard.reset_to(self.pos)
-            self._hold = tuple(self.pos)
+            self._stream_from_here()
             self.follower.set_path([self.position_map], keep_speed=False)
             self._last_plan = -math.inf
             self._go(State.PRESTREAM, "back inside the area, re-entering OFFBOARD")

@@ -12,6 +12,12 @@ from missions.mission.config import SETPOINT_HZ
 class Streaming:
     """Part of `Mission`; the module docstring says what it does."""
 
+    def _stream_from_here(self) -> None:
+        """The stream starts again where the vehicle is (after PX4 flew it: take-off, a
+        failsafe's hold, a link outage): the guard's step and the climb count from here."""
+        self.guard.reset_to(self.pos)
+        self._hold = tuple(self.pos)
+
     def _stream(self, pos, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
         out = self.guard.check(pos, vel, acc)
         if out is None:

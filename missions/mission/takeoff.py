@@ -20,8 +20,7 @@ class Takeoff:
         # acceptance (NAV_MC_ALT_RAD) left the vehicle; OFFBOARD climbs on to the band's altitude
         self._takeoff_seen |= self.custom_mode == TAKEOFF_MODE
         if self.custom_mode == HOLD_MODE and (self._takeoff_seen or self.height_m >= self.cfg.band_m[0]):
-            self.guard.reset_to(self.pos)
-            self._hold = tuple(self.pos)
+            self._stream_from_here()
             self._go(State.PRESTREAM, f"take-off done by PX4 at {self.height_m:.2f} m")
         elif self.in_state_s() > 60.0:
             self._abort("take-off timed out")
