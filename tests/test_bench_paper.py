@@ -311,6 +311,18 @@ def test_the_comparison_page_quotes_the_heldout_re_flight_as_its_table_says():
     assert _page_copies(how, ("| forest |", "| grass |")) == []
 
 
+def test_the_readme_headline_is_the_heldout_tables():
+    """The README's one-paragraph finding quotes the held-out re-flight's mean ratio and
+    interval as its table.md states them, and the verdict."""
+    import re
+    table = (ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19" / "table.md").read_text()
+    ratio, lo, hi = re.search(r"best baseline's mean, 3 UAVs: ([0-9.]+), 95 % interval \[([0-9.]+), ([0-9.]+)\]",
+                              table).groups()
+    readme = (ROOT / "README.md").read_text()
+    assert f"**{ratio} [{lo}, {hi}]**" in readme and float(ratio) > 0.80
+    assert "**contradicted**" in table and "not reproduced" in readme
+
+
 def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
     """docs/results/three-uav-seeds-10-19: in every seed-19 run vehicle 0 never explored (its
     explore_s is 0): those 30 rows, and only they, are invalid, left out of the tables and
