@@ -311,16 +311,34 @@ def test_the_comparison_page_quotes_the_heldout_re_flight_as_its_table_says():
     assert _page_copies(how, ("| forest |", "| grass |")) == []
 
 
-def test_the_readme_headline_is_the_heldout_tables():
-    """The README's one-paragraph finding quotes the held-out re-flight's mean ratio and
-    interval as its table.md states them, and the verdict."""
+@pytest.mark.parametrize("folder", ["three-uav-heldout-seeds-10-19", "three-uav-heldout-slow-frontiers-seeds-10-19"])
+def test_the_readme_headline_is_the_heldout_tables(folder):
+    """The README's finding quotes each held-out re-flight's mean ratio and interval as its
+    table.md states them, and the verdict."""
     import re
-    table = (ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19" / "table.md").read_text()
+    table = (ROOT / "docs" / "results" / folder / "table.md").read_text()
     ratio, lo, hi = re.search(r"best baseline's mean, 3 UAVs: ([0-9.]+), 95 % interval \[([0-9.]+), ([0-9.]+)\]",
                               table).groups()
     readme = (ROOT / "README.md").read_text()
     assert f"**{ratio} [{lo}, {hi}]**" in readme and float(ratio) > 0.80
     assert "**contradicted**" in table and "not reproduced" in readme
+
+
+def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_says():
+    """The slow-frontier re-flight (0.5 Hz, 2 s late, every strategy alike): 240 valid rows
+    of the four headline strategies, flown in that setting, no contact; the page quotes its
+    table's headline rows and mean."""
+    folder = ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-19"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and len(rows) == 240 and [invalid_reason(r) for r in rows] == [None] * 240
+    assert {(r["frontier_hz"], r["frontier_latency_s"], r["executor"]) for r in rows} == {(0.5, 2.0, "carrot")}
+    assert {r["strategy"] for r in rows} == {"froshe", "fame", "burgard2005", "greedy"}
+    assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
+    table = (folder / "table.md").read_text()
+    assert markdown(summarise(rows), _versions(rows)) == table
+    headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
+    assert _page_copies(headline, ("| forest |", "| grass |", "**Mean over")) == [] or \
+        all("not flown" in line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over")))
 
 
 def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
