@@ -5,7 +5,7 @@ as `froshe sitl` does. So that another suite or a `froshe sitl` running on the s
 cannot make them fail (or be disturbed by them), the session re-runs itself in a network
 namespace of its own with only a loopback interface, where the platform allows it (Linux,
 root or unprivileged user namespaces). Elsewhere it runs as it is. Under pytest-xdist
-(`-n 3`) each worker then leaves that network for one of its own, so two workers' tests can
+(`-n 4`) each worker then leaves that network for one of its own, so two workers' tests can
 bind the same PX4 ports at once.
 """
 from __future__ import annotations
