@@ -40,7 +40,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="froshe", description="`froshe` console script: one entry point, one subcommand per job.", epilog=EPILOG, formatter_class=Formatter)
+    parser = _Parser(prog="froshe", description="`froshe` console script: one entry point, one subcommand per job.",
+                     epilog=EPILOG, formatter_class=Formatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in (fly, sitl, explore, gs, replay, bench):

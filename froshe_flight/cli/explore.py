@@ -12,8 +12,8 @@ from froshe_flight.sim.world import MAX_AREA_M2, MIN_AREA_M2
 
 
 def _explore(args: argparse.Namespace) -> int:
-    # The CLI is the composition root: the only froshe_flight module that reaches into the
-    # mission and ground-station side (lazily), so the core never depends on them.
+    # The CLI and the harness are the only froshe_flight code that reaches into the mission
+    # and ground-station side (here lazily), so the core never depends on them.
     from froshe_flight.harness.explore import ExploreOptions, prepare_world, run_explore, run_explore_realtime
     from ground_station.report import fresh_folder, summary_table, write_json_atomic
     from ground_station.web.server import WebServerError

@@ -2,5 +2,5 @@
 
 It sees sensor samples, parameters and the clock, never the simulated world: nothing here
 imports `froshe_flight.sim` (a test holds the rule). Data crosses in the typed messages of
-`topics` (PX4's uORB topics).
+`froshe_flight.msg` (PX4's uORB topics, kept apart from both sides as PX4's `msg/`).
 """

@@ -1,6 +1,6 @@
 """Sensors sampled from JSBSim truth with seeded noise and bias, each at its own rate.
 
-They publish the flight software's sensor topics (`px4.topics`), as PX4 SITL's simulator
+They publish the flight software's sensor topics (`froshe_flight.msg`), as PX4 SITL's simulator
 bridge does.
 """
 from __future__ import annotations

@@ -39,7 +39,7 @@ class PilotAuthority:
         """True when the vehicle flies a mode the mission did not command, or was disarmed by
         someone else. A failsafe says so: PX4's HEARTBEAT reports MAV_STATE_CRITICAL (or
         worse) while one acts, and it announces it (STATUSTEXT "Failsafe ..." or the cause,
-        WARNING or worse); the rule of the module docstring meets it. Anything else is a
+        WARNING or worse); the rule of `mission.py`'s docstring meets it. Anything else is a
         pilot's doing, and the vehicle is theirs from then on (`_pilot_took_over`)."""
         self.link.closed = False                    # decided now: only a pilot's closes it again
         disarm_handled = self.state in (State.TAKEOFF, State.RECOVER, State.LAND, State.ABORT)

@@ -55,8 +55,9 @@ class Failsafes:
                    ("failsafe" in str(text).lower() or "fence" in str(text).lower())
                    for t, severity, text in self.status_texts[-8:])
 
+    # --- the autopilot's failsafes ---------------------------------------------------------
     def _autopilot_took_over(self) -> None:
-        """The vehicle left OFFBOARD on its own: apply the rule of the module docstring."""
+        """The vehicle left OFFBOARD on its own: apply the rule of `mission.py`'s docstring."""
         self._allowed, self._settled = {self.custom_mode}, set()      # the failsafe's mode, known
         mode = mode_label(self.custom_mode)
         cause = f"{mode}" + (f", PX4: {self.last_warning!r}" if self.last_warning else "")

@@ -131,6 +131,7 @@ class Mission(Telemetry, BeforeFlight, Takeoff, Streaming, Exploring, Returning,
         self._allowed: set = set()            # modes the mission's own commands lead to
         self._settled: set = set()            # ... narrowed to these once the first is seen
 
+    # --- bookkeeping ---------------------------------------------------------------------
     def _go(self, state: State, why: str = "") -> None:
         now = self.link.now_s()
         self.log(f"[vehicle {self.vehicle}] {now:8.2f} s  {self.state.value} -> {state.value}"
@@ -143,6 +144,7 @@ class Mission(Telemetry, BeforeFlight, Takeoff, Streaming, Exploring, Returning,
     def in_state_s(self) -> float:
         return self.link.now_s() - self._t_state
 
+    # --- the step ----------------------------------------------------------------------
     def step(self) -> None:
         for m in self.link.poll():
             self._handle(m)

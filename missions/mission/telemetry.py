@@ -48,6 +48,7 @@ class Telemetry:
     def height_m(self) -> float:
         return (self.home[3] - self.pos[2]) if (self.home and self.pos) else 0.0
 
+    # --- incoming ------------------------------------------------------------------------
     def _handle(self, m) -> None:
         t = m.get_type()
         if self.state == State.CONNECT and t == "HEARTBEAT" and m.get_srcComponent() == 1 \

@@ -74,6 +74,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
     def last_gps(self):
         return self.fc.last_gps
 
+    # --- links --------------------------------------------------------------------------
     def add_link(self, transport, kind: LinkKind, name: str = "") -> MavlinkLink:
         link = MavlinkLink(transport, kind, self.sysid, self.compid, self.clock,
                            name or kind.value)
@@ -104,6 +105,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         for link in self.links:
             link.close()
 
+    # --- the tick -----------------------------------------------------------------------
     def update(self) -> None:
         """Before the physics tick: read the links, run the commander (position-control rate)."""
         if self.clock.tick % self._cmd_div == 0:
@@ -190,6 +192,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             self._reported_rejects = total
             self._last_reject_report = now
 
+    # --- incoming -----------------------------------------------------------------------
     def _targeted_here(self, msg) -> bool:
         """PX4's target rules: setpoints may be broadcast (target 0/0); commands (checked in
         `_on_command`), parameters, missions and modes must name this system, and this

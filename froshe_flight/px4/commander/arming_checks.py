@@ -8,7 +8,7 @@ from froshe_flight.px4.modes import FLOWN_MODES, MANUAL_INPUT_MODES, Px4Mode
 
 # modes PX4 flies on the position estimate (a Land descends on what is left of it)
 NEEDS_POSITION = {Px4Mode.POSCTL, Px4Mode.ORBIT, Px4Mode.AUTO_LOITER, Px4Mode.AUTO_MISSION, Px4Mode.AUTO_RTL,
-                   Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD}
+                  Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD}
 
 
 class ArmingChecks:

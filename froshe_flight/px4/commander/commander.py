@@ -74,6 +74,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
         self._delayed: tuple[Px4Mode, float] | None = None
         self._start_delay_s = self._configured_delay_s = float(self.params["COM_FAIL_ACT_T"])
 
+    # --- helpers ------------------------------------------------------------------------
     @property
     def now(self) -> float:
         return self.fc.clock.time_s
@@ -148,6 +149,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
         self.say(EMERGENCY, "Flight termination active")
         return ACCEPTED
 
+    # --- home ---------------------------------------------------------------------------
     def _set_home_here(self) -> None:
         lat, lon, alt = self.global_position()
         self.home = Home(lat, lon, alt, self._pos(), self._yaw())
@@ -162,6 +164,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
     def home_ned(self):
         return self.home.ned if self.home else self._pos()
 
+    # --- modes --------------------------------------------------------------------------
     def manual_available(self) -> bool:
         """Stick input present, or not required (COM_RC_IN_MODE 4: no manual control)."""
         return self.params["COM_RC_IN_MODE"] == 4 or self.manual.present(self.now, self.timeout_scale)
@@ -278,6 +281,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
             self.navigator.cruise_m_s = None
         return ACCEPTED
 
+    # --- offboard -----------------------------------------------------------------------
     def offboard_setpoint(self, sp: Setpoint) -> None:
         if not sp.is_valid():
             self.invalid_setpoints += 1
@@ -287,6 +291,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
         self._offboard_last = self.now
         self._offboard_sp = sp
 
+    # --- the periodic update (position-control rate) -------------------------------------
     def update(self) -> None:
         v = self.fc
         self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
@@ -349,6 +354,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
             self.navigator.reposition((t[0], t[1], self.home.ned[2] - (alt_amsl - self.home.alt_m)))
         return result
 
+    # --- mission --------------------------------------------------------------------------
     def start_mission(self, first: float) -> int:
         """MAV_CMD_MISSION_START: mission mode (from item `first` if >= 0), arming if needed."""
         m = self.navigator.mission
