@@ -311,7 +311,7 @@ def test_the_comparison_page_quotes_the_heldout_re_flight_as_its_table_says():
     assert _page_copies(how, ("| forest |", "| grass |")) == []
 
 
-@pytest.mark.parametrize("folder", ["three-uav-heldout-seeds-10-19", "three-uav-heldout-slow-frontiers-seeds-10-19"])
+@pytest.mark.parametrize("folder", ["three-uav-heldout-seeds-10-29", "three-uav-heldout-slow-frontiers-seeds-10-19"])
 def test_the_readme_headline_is_the_heldout_tables(folder):
     """The README's finding quotes each held-out re-flight's mean ratio and interval as its
     table.md states them, and the verdict."""
@@ -322,6 +322,26 @@ def test_the_readme_headline_is_the_heldout_tables(folder):
     readme = (ROOT / "README.md").read_text()
     assert f"**{ratio} [{lo}, {hi}]**" in readme and float(ratio) > 0.80
     assert "**contradicted**" in table and "not reproduced" in readme
+
+
+def test_the_twenty_seed_headline_adds_seeds_20_to_29_to_the_same_rows():
+    """docs/results/three-uav-heldout-seeds-10-29: the 240 rows of seeds 10-19, unchanged,
+    plus seeds 20-29 flown with the same configuration on later software: 480 valid rows,
+    every cell with 20 paired seeds, no contact; the page quotes its headline."""
+    folder = ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-29"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    earlier, _, _ = read_rows(ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19" / "results.jsonl")
+    assert problems == [] and len(rows) == 480 and [invalid_reason(r) for r in rows] == [None] * 480
+    assert [r for r in rows if r["seed"] <= 19] == earlier
+    assert {run_key({**r, "seed": 0}) for r in rows if r["seed"] >= 20} == {run_key({**r, "seed": 0}) for r in earlier}
+    assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
+    table = (folder / "table.md").read_text()
+    assert markdown(summarise(rows), _versions(rows)) == table
+    (group,) = summarise(rows)["headline"]["groups"]
+    assert all(len(c["common_seeds"]) == 20 for c in group["cells"])
+    headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
+    assert [line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over"))
+            if "not flown" not in line] == []
 
 
 def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_says():
@@ -337,8 +357,8 @@ def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_say
     table = (folder / "table.md").read_text()
     assert markdown(summarise(rows), _versions(rows)) == table
     headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
-    assert _page_copies(headline, ("| forest |", "| grass |", "**Mean over")) == [] or \
-        all("not flown" in line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over")))
+    assert [line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over"))
+            if "not flown" not in line] == []
 
 
 def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():
