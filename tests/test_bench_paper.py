@@ -311,7 +311,7 @@ def test_the_comparison_page_quotes_the_heldout_re_flight_as_its_table_says():
     assert _page_copies(how, ("| forest |", "| grass |")) == []
 
 
-@pytest.mark.parametrize("folder", ["three-uav-heldout-seeds-10-29", "three-uav-heldout-slow-frontiers-seeds-10-19"])
+@pytest.mark.parametrize("folder", ["three-uav-heldout-seeds-10-29", "three-uav-heldout-slow-frontiers-seeds-10-29"])
 def test_the_readme_headline_is_the_heldout_tables(folder):
     """The README's finding quotes each held-out re-flight's mean ratio and interval as its
     table.md states them, and the verdict."""
@@ -345,17 +345,23 @@ def test_the_twenty_seed_headline_adds_seeds_20_to_29_to_the_same_rows():
 
 
 def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_says():
-    """The slow-frontier re-flight (0.5 Hz, 2 s late, every strategy alike): 240 valid rows
-    of the four headline strategies, flown in that setting, no contact; the page quotes its
-    table's headline rows and mean."""
-    folder = ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-19"
+    """The slow-frontier re-flight (0.5 Hz, 2 s late, every strategy alike): the 240 rows of
+    seeds 10-19 as first flown, plus seeds 20-29 in the same configuration: 480 valid rows of
+    the four headline strategies, every cell with 20 paired seeds, no contact; the page
+    quotes its table's headline rows and mean."""
+    folder = ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-29"
     rows, problems, _ = read_rows(folder / "results.jsonl")
-    assert problems == [] and len(rows) == 240 and [invalid_reason(r) for r in rows] == [None] * 240
+    first, _, _ = read_rows(ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-19" / "results.jsonl")
+    assert problems == [] and len(rows) == 480 and [invalid_reason(r) for r in rows] == [None] * 480
+    assert [r for r in rows if r["seed"] <= 19] == first
+    assert {run_key({**r, "seed": 0}) for r in rows if r["seed"] >= 20} == {run_key({**r, "seed": 0}) for r in first}
     assert {(r["frontier_hz"], r["frontier_latency_s"], r["executor"]) for r in rows} == {(0.5, 2.0, "carrot")}
     assert {r["strategy"] for r in rows} == {"froshe", "fame", "burgard2005", "greedy"}
     assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
     table = (folder / "table.md").read_text()
     assert markdown(summarise(rows), _versions(rows)) == table
+    (group,) = summarise(rows)["headline"]["groups"]
+    assert all(len(c["common_seeds"]) == 20 for c in group["cells"])
     headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
     assert [line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over"))
             if "not flown" not in line] == []
