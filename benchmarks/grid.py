@@ -100,7 +100,7 @@ def explore_options(config: dict, out: Path):
                           strategy_params=config["strategy_params"] or None,
                           frontier_hz=config.get("frontier_hz"),
                           frontier_latency_s=config.get("frontier_latency_s", 0.0),
-                          executor=config.get("executor", "carrot"))
+                          executor=config.get("executor", "carrot"), ulog=False)
 
 
 _stop_event = None                          # in a local worker process: the grid's stop request

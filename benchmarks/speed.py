@@ -120,7 +120,8 @@ def measure_explore(n: int, area: float, seed: int) -> dict:
     from froshe_flight.harness.explore import ExploreOptions, run_explore
 
     with tempfile.TemporaryDirectory() as out, part_clock(Counter()) as spent:
-        rec = run_explore(ExploreOptions(vehicles=n, area_m2=area, seed=seed, out=out, progress=True),
+        rec = run_explore(ExploreOptions(vehicles=n, area_m2=area, seed=seed, out=out, progress=True,
+                                         ulog=False),
                           log=lambda s: None)
     f = rec["fleet"]
     sim_s = f["sim_time_s"]

@@ -58,8 +58,10 @@ def spawn_points(n: int, home=DEFAULT_HOME, spacing_m: float = SPAWN_SPACING_M):
 
 def build_fleet(n: int, home=DEFAULT_HOME, airframes=("x500",), seed: int = 0,
                 speed_factor: float = 1.0, state_dir: Path | None = None,
-                settings: dict | None = None, spawns=None, yaw_rad: float = 0.0) -> Fleet:
-    """Vehicles and their autopilots on one clock (no links yet)."""
+                settings: dict | None = None, spawns=None, yaw_rad: float = 0.0,
+                log_root: Path | None = None) -> Fleet:
+    """Vehicles and their autopilots on one clock (no links yet). Each logs its flights as
+    ULog under `log_root`/vehicle<i> if given, else under its state folder (none without one)."""
     settings = settings or load_settings()
     clock = SimClock(int(settings["rates_hz"]["physics"]))
     sim = Simulation(clock)
@@ -67,8 +69,9 @@ def build_fleet(n: int, home=DEFAULT_HOME, airframes=("x500",), seed: int = 0,
     for i, where in enumerate(spawns or spawn_points(n, home)):
         vehicle = Vehicle(clock, airframes[i % len(airframes)], home=where, yaw_rad=yaw_rad,
                           seed=seed * 1000 + i, settings=settings)
+        log_dir = Path(log_root) / f"vehicle{i}" if log_root is not None else None
         unit = SitlVehicle(vehicle, Autopilot(vehicle.fc, instance=i, state_dir=state_dir,
-                                              speed_factor=speed_factor))
+                                              speed_factor=speed_factor, log_dir=log_dir))
         fleet.units.append(unit)
         sim.vehicles.append(unit)
     return fleet
@@ -120,11 +123,12 @@ def run_realtime(fleet: Fleet, speed_factor: float, duration_s: float | None = N
 
 def build_world_fleet(world: World, n: int, airframes=("x500",), seed: int = 0,
                       speed_factor: float = 1.0, state_dir: Path | None = None,
-                      lidar_config: LidarConfig = LidarConfig()) -> Fleet:
+                      lidar_config: LidarConfig = LidarConfig(), log_root: Path | None = None) -> Fleet:
     """A fleet spawned at the world's start (yaw north), each vehicle carrying a LiDAR."""
     origin = GeoOrigin(*world.home)
     spawns = [(*origin.to_geodetic(x, y, 0.0)[:2], world.home[2]) for x, y in world.spawn_points(n)]
-    fleet = build_fleet(n, world.home, airframes, seed, speed_factor, state_dir, spawns=spawns)
+    fleet = build_fleet(n, world.home, airframes, seed, speed_factor, state_dir, spawns=spawns,
+                        log_root=log_root)
     for i, unit in enumerate(fleet.units):
         rng = np.random.default_rng(np.random.SeedSequence([seed, i, 7]))
         unit.attach_lidar(Lidar(world, lidar_config, rng), origin)

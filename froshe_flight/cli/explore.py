@@ -28,7 +28,7 @@ def _explore(args: argparse.Namespace) -> int:
         out = Path(args.out)
     opt = ExploreOptions(world=args.world, area_m2=args.area, shape=args.shape, vehicles=args.vehicles,
                          strategy=args.strategy, seed=args.seed, out=out,
-                         tlogs=args.tlogs, time_cap_s=args.time_cap, airframes=tuple(args.airframe.split(",")),
+                         tlogs=args.tlogs, ulog=not args.no_ulog, time_cap_s=args.time_cap, airframes=tuple(args.airframe.split(",")),
                          web=web, pace=pace or None, terminal=sys.stdin if sys.stdin.isatty() else None,
                          frontier_hz=args.frontier_hz, frontier_latency_s=args.frontier_latency,
                          executor=args.executor)
@@ -81,6 +81,8 @@ def add(sub) -> None:
                          "replaced)")
     ex.add_argument("--json", default=None, help="also write the run record here")
     ex.add_argument("--tlogs", action="store_true", help="record each vehicle's mission link")
+    ex.add_argument("--no-ulog", action="store_true",
+                    help="write no ULog (each vehicle's flight log, as PX4's logger: OUT/logs/vehicleN/)")
     ex.add_argument("--realtime", action="store_true",
                     help="UDP on PX4's ports at wall-clock pace (visible to MAVSDK/QGC)")
     add_web_options(ex, "the run")

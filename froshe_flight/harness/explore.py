@@ -52,6 +52,7 @@ class ExploreOptions:
     seed: int = 0
     out: Path = Path("out/explore")
     tlogs: bool = False
+    ulog: bool = True                       # each vehicle's ULog under out/logs/vehicle<i>
     time_cap_s: float = 3600.0
     explored_target: float = 0.99
     altitude_m: float = 2.0
@@ -123,7 +124,8 @@ def run_explore(opt: ExploreOptions, log=print, stop=None, world=None) -> dict:
 def _run(opt: ExploreOptions, world, out: Path, log, interrupt: StopRequest, page: LivePage | None) -> dict:
     progress = Progress(opt.progress, log, opt.explored_target)
     log = progress.log
-    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed)
+    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed,
+                              log_root=out / "logs" if opt.ulog else None)
     clock = fleet.clock
     origin = GeoOrigin(*world.home)
     area_latlon = world.area_geodetic()
@@ -303,7 +305,8 @@ def run_explore_realtime(opt: ExploreOptions, log=print, world=None) -> dict:
     from ground_station.gs import run_gs
 
     world = world or prepare_world(opt)
-    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed)
+    fleet = build_world_fleet(world, opt.vehicles, airframes=opt.airframes, seed=opt.seed,
+                              log_root=Path(opt.out) / "logs" if opt.ulog else None)
     add_udp_links(fleet)
     stop = threading.Event()
     th = threading.Thread(target=run_realtime, args=(fleet, 1.0), kwargs={"stop": stop.is_set}, daemon=True)

@@ -202,6 +202,9 @@ class Ekf:
         self._interval = np.zeros(4)       # the filter's NED dv and T since the last prediction
         self.origin: GeoOrigin | None = None
         self.status = EstimatorStatus()
+        # the last innovation of each aid source and state row, as EKF2 signs them (predicted
+        # minus measured, NED): (source, error-state index) -> value; what the logger records
+        self.innovations: dict[tuple[str, int], float] = {}
         self._baro_ref: float | None = None
         self._gps_ok_since_us: int | None = None
         self._last_gps_us: int | None = None
@@ -386,7 +389,9 @@ class Ekf:
         variance = P.diagonal().tolist()
         keep = []
         ratios: dict[str, float] = {}              # the largest test ratio of each aid source
+        innovations = self.innovations
         for residual, idx, sign, var, src in rows:
+            innovations[src, idx] = -sign * residual
             gate = pr[self._GATES[src]] if src in self._GATES else 5.0
             ratio = residual * residual / (gate * gate * (variance[idx] + var))
             ratios[src] = max(ratios.get(src, 0.0), ratio)

@@ -24,15 +24,19 @@ from froshe_flight.px4.autopilot.commands import Commands
 from froshe_flight.px4.autopilot.mission_transfer import MissionTransfer
 from froshe_flight.px4.autopilot.offboard_input import OffboardInput
 from froshe_flight.px4.commander import Commander, WARNING
+from froshe_flight.px4.autopilot.log_transfer import LogTransfer
 from froshe_flight.px4.flight_controller import FlightController
+from froshe_flight.px4.logger import Logger
 
 
 M = mavlink
+TUNE_FORMAT_QBASIC1_1 = 1                            # MAVLink's TUNE_FORMAT enum
 
 
 class Autopilot(Commands, OffboardInput, MissionTransfer):
     def __init__(self, fc: FlightController, instance: int = 0, state_dir: Path | None = None,
-                 speed_factor: float = 1.0, mavlink_rate_hz: float = 125.0):
+                 speed_factor: float = 1.0, mavlink_rate_hz: float = 125.0,
+                 log_dir: Path | None = None):
         self.fc = fc
         self.clock = fc.clock
         self.params = fc.params
@@ -60,9 +64,17 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         self._mav_div = self.clock.divider(mavlink_rate_hz, "mavlink rate")
         self.peer_heartbeat_s: dict[str, float] = {}
         self._offboard_att: AttitudeTarget | None = None
+        self.tunes: list[str] = []                     # the tunes played (PLAY_TUNE[_V2])
         self.obstacle_rate_hz: float | None = None     # a companion LiDAR's scan rate, if any
         self._mission_reported: tuple | None = None    # (current, reached) last sent
         self._apply_mission(self.missions.stored[M.MAV_MISSION_TYPE_MISSION])
+        # PX4 SITL's logger writes under the instance's working directory (rootfs/N/log)
+        if log_dir is None and self.state_dir is not None:
+            log_dir = self.state_dir / f"instance-{instance}" / "log"
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self.logger = Logger(self, self.log_dir) if self.log_dir is not None else None
+        self.log_transfer = LogTransfer(self.log_dir, lambda: self.logger.writer.path
+                                        if self.logger is not None and self.logger.writer else None)
         if self.missions.load_error:
             self.commander.say(WARNING, self.missions.load_error[-50:])
 
@@ -100,6 +112,9 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         return paths
 
     def close(self) -> None:
+        if self.logger is not None:
+            self.logger.close()
+        self.log_transfer.close()
         self.param_server.save()
         self.signing.save()
         for link in self.links:
@@ -119,9 +134,12 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
 
     def publish(self) -> None:
         """After the physics tick: the telemetry streams that are due."""
+        if self.logger is not None:
+            self.logger.update()
         if self.clock.tick % self._mav_div == 0:
             self._report_mission()
             self._send_streams()
+            self.log_transfer.send()
 
     def scan_links(self) -> list[MavlinkLink]:
         """The links that want a LiDAR scan now (none: the scan need not be taken)."""
@@ -158,6 +176,8 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         c = self.commander
         while c.statustexts:
             severity, text = c.statustexts.popleft()
+            if self.logger is not None:
+                self.logger.log_message(severity, text)
             msg = M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
             for link in self.links:
                 link.send(msg)
@@ -243,12 +263,35 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
     def _on_setup_signing(self, link, msg) -> None:
         self.signing.setup(msg)
 
+    def _on_log(self, link, msg) -> None:
+        self.log_transfer.handle(link, msg)
+
+    def _on_tune(self, link, msg) -> None:
+        """PX4's tune_control takes QBasic 1.1 tunes (PLAY_TUNE; PLAY_TUNE_V2 format 1); there
+        is no sound here, the tune is logged, and neither message is answered, as in PX4."""
+        if msg.get_type() == "PLAY_TUNE_V2":
+            if msg.format != TUNE_FORMAT_QBASIC1_1:
+                self.commander.say(WARNING, f"Tune format {msg.format} not supported")
+                return
+            tune = _text(msg.tune)
+        else:
+            first = _text(msg.tune)
+            tune = first + (_text(msg.tune2) if len(first) == 30 else "")
+        self.tunes.append(tune)
+        if self.logger is not None:
+            self.logger.log_message(M.MAV_SEVERITY_INFO, f"[tune_control] {tune}"[:127])
+
     def _on_params(self, link, msg) -> None:
         self.param_server.handle(link, msg)
 
     def _to_all(self, msg) -> None:
         for link in self.links:
             link.send(msg)
+
+
+def _text(field) -> str:
+    raw = field if isinstance(field, (bytes, bytearray)) else str(field).encode()
+    return raw.split(b"\0")[0].decode("ascii", "replace")
 
 
 # messages PX4 takes with target_system 0 (setpoints; PING/TIMESYNC/HEARTBEAT carry no check)
@@ -271,6 +314,10 @@ _HANDLERS = {
     "SETUP_SIGNING": Autopilot._on_setup_signing,
     "MISSION_SET_CURRENT": Autopilot._on_mission_set_current,
     "MANUAL_CONTROL": Autopilot._on_manual_control,
+    **{t: Autopilot._on_log for t in ("LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_ERASE",
+                                       "LOG_REQUEST_END")},
+    "PLAY_TUNE": Autopilot._on_tune,
+    "PLAY_TUNE_V2": Autopilot._on_tune,
     **{t: Autopilot._on_mission for t in (
         "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
         "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL")},
