@@ -324,24 +324,31 @@ def test_the_readme_headline_is_the_heldout_tables(folder):
     assert "**contradicted**" in table and "not reproduced" in readme
 
 
-def test_the_twenty_seed_headline_adds_seeds_20_to_29_to_the_same_rows():
-    """docs/results/three-uav-heldout-seeds-10-29: the 240 rows of seeds 10-19, unchanged,
-    plus seeds 20-29 flown with the same configuration on later software: 480 valid rows,
-    every cell with 20 paired seeds, no contact; the page quotes its headline."""
-    folder = ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-29"
-    rows, problems, _ = read_rows(folder / "results.jsonl")
-    earlier, _, _ = read_rows(ROOT / "docs" / "results" / "three-uav-heldout-seeds-10-19" / "results.jsonl")
+def _twenty_seeds_on_the_first_ten(folder: str, first: str) -> list[dict]:
+    """A 20-seed grid whose seeds 10-19 are the rows of `first`, unchanged, and whose seeds
+    20-29 were flown in the same configuration: 480 valid rows, no contact, all landed, the
+    table the rows give, every cell with 20 paired seeds, the page quoting its headline."""
+    rows, problems, _ = read_rows(ROOT / "docs" / "results" / folder / "results.jsonl")
+    earlier, _, _ = read_rows(ROOT / "docs" / "results" / first / "results.jsonl")
     assert problems == [] and len(rows) == 480 and [invalid_reason(r) for r in rows] == [None] * 480
     assert [r for r in rows if r["seed"] <= 19] == earlier
     assert {run_key({**r, "seed": 0}) for r in rows if r["seed"] >= 20} == {run_key({**r, "seed": 0}) for r in earlier}
     assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
-    table = (folder / "table.md").read_text()
+    table = (ROOT / "docs" / "results" / folder / "table.md").read_text()
     assert markdown(summarise(rows), _versions(rows)) == table
     (group,) = summarise(rows)["headline"]["groups"]
     assert all(len(c["common_seeds"]) == 20 for c in group["cells"])
     headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
     assert [line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over"))
             if "not flown" not in line] == []
+    return rows
+
+
+def test_the_twenty_seed_headline_adds_seeds_20_to_29_to_the_same_rows():
+    """docs/results/three-uav-heldout-seeds-10-29: the 240 rows of seeds 10-19, unchanged,
+    plus seeds 20-29 flown with the same configuration on later software: 480 valid rows,
+    every cell with 20 paired seeds, no contact; the page quotes its headline."""
+    _twenty_seeds_on_the_first_ten("three-uav-heldout-seeds-10-29", "three-uav-heldout-seeds-10-19")
 
 
 def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_says():
@@ -349,22 +356,10 @@ def test_the_comparison_page_quotes_the_slow_frontier_re_flight_as_its_table_say
     seeds 10-19 as first flown, plus seeds 20-29 in the same configuration: 480 valid rows of
     the four headline strategies, every cell with 20 paired seeds, no contact; the page
     quotes its table's headline rows and mean."""
-    folder = ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-29"
-    rows, problems, _ = read_rows(folder / "results.jsonl")
-    first, _, _ = read_rows(ROOT / "docs" / "results" / "three-uav-heldout-slow-frontiers-seeds-10-19" / "results.jsonl")
-    assert problems == [] and len(rows) == 480 and [invalid_reason(r) for r in rows] == [None] * 480
-    assert [r for r in rows if r["seed"] <= 19] == first
-    assert {run_key({**r, "seed": 0}) for r in rows if r["seed"] >= 20} == {run_key({**r, "seed": 0}) for r in first}
+    rows = _twenty_seeds_on_the_first_ten("three-uav-heldout-slow-frontiers-seeds-10-29",
+                                          "three-uav-heldout-slow-frontiers-seeds-10-19")
     assert {(r["frontier_hz"], r["frontier_latency_s"], r["executor"]) for r in rows} == {(0.5, 2.0, "carrot")}
     assert {r["strategy"] for r in rows} == {"froshe", "fame", "burgard2005", "greedy"}
-    assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
-    table = (folder / "table.md").read_text()
-    assert markdown(summarise(rows), _versions(rows)) == table
-    (group,) = summarise(rows)["headline"]["groups"]
-    assert all(len(c["common_seeds"]) == 20 for c in group["cells"])
-    headline = table.split("### 3 UAVs\n")[1].split("\n## ")[0]
-    assert [line for line in _page_copies(headline, ("| forest |", "| grass |", "**Mean over"))
-            if "not flown" not in line] == []
 
 
 def test_saved_three_uav_grid_leaves_out_the_seed_19_runs():

@@ -273,10 +273,9 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             if msg.format != TUNE_FORMAT_QBASIC1_1:
                 self.commander.say(WARNING, f"Tune format {msg.format} not supported")
                 return
-            tune = _text(msg.tune)
+            tune = msg.tune                            # pymavlink's text: up to the first NUL
         else:
-            first = _text(msg.tune)
-            tune = first + (_text(msg.tune2) if len(first) == 30 else "")
+            tune = msg.tune + (msg.tune2 if len(msg.tune) == 30 else "")
         self.tunes.append(tune)
         if self.logger is not None:
             self.logger.log_message(M.MAV_SEVERITY_INFO, f"[tune_control] {tune}"[:127])
@@ -287,11 +286,6 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
     def _to_all(self, msg) -> None:
         for link in self.links:
             link.send(msg)
-
-
-def _text(field) -> str:
-    raw = field if isinstance(field, (bytes, bytearray)) else str(field).encode()
-    return raw.split(b"\0")[0].decode("ascii", "replace")
 
 
 # messages PX4 takes with target_system 0 (setpoints; PING/TIMESYNC/HEARTBEAT carry no check)

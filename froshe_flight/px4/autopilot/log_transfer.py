@@ -29,7 +29,7 @@ class LogTransfer:
         self.writing = writing                   # -> the logger's open file (erase keeps it)
         self.logs: list[Path] = []
         self._listed_links: set[int] = set()
-        self._list: tuple | None = None          # (link, next id) while entries go out
+        self._list: tuple | None = None          # (link, first id, last_log_num) to send
         self._data: dict | None = None           # the download in progress
 
     def _scan(self) -> list[Path]:

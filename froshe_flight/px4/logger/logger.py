@@ -80,7 +80,6 @@ class Logger:
         self._next_sync_us = 0
         self._params_version = -1
         self._params_written: dict[str, float] = {}
-        self.records = 0
 
     # --- when a file is open ------------------------------------------------------------
     def _wanted(self) -> bool:
@@ -119,7 +118,6 @@ class Logger:
             if values is None:
                 continue
             self.writer.data(self._ids[k], packer.pack(*values))
-            self.records += 1
         if self.ap.params.version != self._params_version:
             self._write_changed_parameters()
         if now >= self._next_sync_us:
