@@ -35,6 +35,7 @@ class ParamServer:
         self.names = sorted(params)
         self.defaults = dict(params)          # this vehicle's defaults (airframe included)
         self.load_errors: list[str] = []
+        self.links: list = []                 # where an on-board change is announced
         if store is not None and store.is_file():
             self._load()
 
@@ -68,6 +69,14 @@ class ParamServer:
         value, mtype = encode(self.params[name], self.params.definition(name).type)
         return mavlink.MAVLink_param_value_message(name.encode(), value, mtype, len(self.names),
                                                    self.names.index(name))
+
+    def broadcast(self, name: str) -> None:
+        """A change made on board (the shell's `param set`): PX4 sends the new PARAM_VALUE
+        on every link, so ground stations keep their copy."""
+        if self.links:
+            msg = self.value_message(name)
+            for link in self.links:
+                link.send(msg)
 
     def handle(self, link, msg) -> None:
         t = msg.get_type()

@@ -25,6 +25,9 @@ from froshe_flight.px4.autopilot.mission_transfer import MissionTransfer
 from froshe_flight.px4.autopilot.offboard_input import OffboardInput
 from froshe_flight.px4.commander import Commander, WARNING
 from froshe_flight.px4.autopilot.log_transfer import LogTransfer
+from froshe_flight.px4.autopilot.ftp import MavlinkFtp
+from froshe_flight.px4.autopilot.shell import MavlinkShell
+from froshe_flight.px4.autopilot.shell_commands import SEVERITY_LEVEL
 from froshe_flight.px4.flight_controller import FlightController
 from froshe_flight.px4.logger import Logger
 
@@ -44,16 +47,17 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         self.speed_factor = speed_factor
         self.commander = Commander(fc, timeout_scale=speed_factor)
         self.state_dir = Path(state_dir) if state_dir is not None else None
-        store = self.state_dir / f"instance-{instance}" / "parameters.json" if self.state_dir else None
-        self.param_server = ParamServer(self.params, store, self.commander.say)
+        # the instance's own folder, as PX4 SITL's rootfs/N: parameters, dataman, keys, logs
+        home = self.state_dir / f"instance-{instance}" if self.state_dir is not None else None
+        self.param_server = ParamServer(self.params, home / "parameters.json" if home else None,
+                                        self.commander.say)
         # PX4 SITL's start script sets MAV_SYS_ID = instance + 1; both ids are read at boot
         self.params.set("MAV_SYS_ID", instance + 1)
         self.sysid, self.compid = int(self.params["MAV_SYS_ID"]), int(self.params["MAV_COMP_ID"])
         self.missions = MissionServer(self.sysid, self.compid, self._apply_fence,
-                                      self._apply_mission, store=self.state_dir / f"instance-{instance}"
-                                      / "dataman.json" if self.state_dir else None)
-        self.signing = Signing(self.state_dir / f"instance-{instance}" if self.state_dir else None,
-                               self.commander.say)
+                                      self._apply_mission,
+                                      store=home / "dataman.json" if home else None)
+        self.signing = Signing(home, self.commander.say)
         self.links: list[MavlinkLink] = []
         self.rejected = Counter()
         self.stream_errors = Counter()                 # message id -> times it could not be sent
@@ -69,12 +73,14 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         self._mission_reported: tuple | None = None    # (current, reached) last sent
         self._apply_mission(self.missions.stored[M.MAV_MISSION_TYPE_MISSION])
         # PX4 SITL's logger writes under the instance's working directory (rootfs/N/log)
-        if log_dir is None and self.state_dir is not None:
-            log_dir = self.state_dir / f"instance-{instance}" / "log"
+        if log_dir is None and home is not None:
+            log_dir = home / "log"
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.logger = Logger(self, self.log_dir) if self.log_dir is not None else None
         self.log_transfer = LogTransfer(self.log_dir, lambda: self.logger.writer.path
                                         if self.logger is not None and self.logger.writer else None)
+        self.shell = MavlinkShell(self)
+        self.ftp = MavlinkFtp(self, home)               # PX4 SITL serves its rootfs/N
         if self.missions.load_error:
             self.commander.say(WARNING, self.missions.load_error[-50:])
 
@@ -94,6 +100,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         link.next_due_us = {mid: 0 for mid in link.intervals_us}
         self.links.append(link)
         self.signing.attach(link)
+        self.param_server.links = self.links
         return link
 
     def add_scan_link(self, transport, name: str = "lidar") -> MavlinkLink:
@@ -115,6 +122,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         if self.logger is not None:
             self.logger.close()
         self.log_transfer.close()
+        self.ftp.close()
         self.param_server.save()
         self.signing.save()
         for link in self.links:
@@ -140,6 +148,8 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             self._report_mission()
             self._send_streams()
             self.log_transfer.send()
+            self.shell.send()
+            self.ftp.send()
 
     def scan_links(self) -> list[MavlinkLink]:
         """The links that want a LiDAR scan now (none: the scan need not be taken)."""
@@ -178,6 +188,8 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             severity, text = c.statustexts.popleft()
             if self.logger is not None:
                 self.logger.log_message(severity, text)
+            if self.shell.open:
+                self.shell.console(SEVERITY_LEVEL.get(severity, "INFO"), "commander", text)
             msg = M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
             for link in self.links:
                 link.send(msg)
@@ -236,7 +248,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             handler = _HANDLERS.get(t)
             if handler is None:
                 return
-            if t not in ("HEARTBEAT", "PING", "TIMESYNC") and not self._targeted_here(msg):
+            if t not in _UNTARGETED and not self._targeted_here(msg):
                 return
             handler(self, link, msg)
         except Exception as exc:                      # bad input must never stop the vehicle
@@ -280,6 +292,12 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         if self.logger is not None:
             self.logger.log_message(M.MAV_SEVERITY_INFO, f"[tune_control] {tune}"[:127])
 
+    def _on_ftp(self, link, msg) -> None:
+        self.ftp.handle(link, msg)
+
+    def _on_serial_control(self, link, msg) -> None:
+        self.shell.handle(link, msg)
+
     def _on_params(self, link, msg) -> None:
         self.param_server.handle(link, msg)
 
@@ -288,6 +306,9 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             link.send(msg)
 
 
+# messages PX4 reads with no target check (SERIAL_CONTROL: mavlink_receiver's shell input)
+# and FILE_TRANSFER_PROTOCOL (target 0 or ours, checked by the FTP server)
+_UNTARGETED = {"HEARTBEAT", "PING", "TIMESYNC", "SERIAL_CONTROL", "FILE_TRANSFER_PROTOCOL"}
 # messages PX4 takes with target_system 0 (setpoints; PING/TIMESYNC/HEARTBEAT carry no check)
 _BROADCAST_OK = {"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
                  "SET_ATTITUDE_TARGET"}
@@ -310,6 +331,8 @@ _HANDLERS = {
     "MANUAL_CONTROL": Autopilot._on_manual_control,
     **{t: Autopilot._on_log for t in ("LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_ERASE",
                                        "LOG_REQUEST_END")},
+    "SERIAL_CONTROL": Autopilot._on_serial_control,
+    "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
     "PLAY_TUNE": Autopilot._on_tune,
     "PLAY_TUNE_V2": Autopilot._on_tune,
     **{t: Autopilot._on_mission for t in (

@@ -49,7 +49,7 @@ def read_topics(path: Path = TOPICS_FILE) -> list[tuple[str, int]]:
     return out
 
 
-def _software_version() -> str:
+def software_version() -> str:
     try:
         return metadata.version("froshe-flight")
     except metadata.PackageNotFoundError:
@@ -162,7 +162,7 @@ class Logger:
         self.files.append(path)
         w.info("sys_name", "PX4")
         w.info("ver_hw", "FROSHE_SITL")
-        w.info("ver_sw", f"froshe-flight {_software_version()}")
+        w.info("ver_sw", f"froshe-flight {software_version()}")
         w.info("ver_sw_release", VERSION_RELEASE)
         w.info("sys_os_name", platform.system())
         w.info("sys_toolchain", platform.python_implementation())

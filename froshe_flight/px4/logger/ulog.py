@@ -39,12 +39,17 @@ class ULogWriter:
 
     def __init__(self, path: Path, timestamp_us: int):
         self.path = Path(path)
+        self.start_us = timestamp_us
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
         self._file.write(MAGIC + bytes((VERSION,)) + struct.pack("<Q", timestamp_us))
         # flag bits: compat bit 0 = default parameters present, no incompat flags, no appended data
         self._message(b"B", bytes((1,)) + bytes(7) + bytes(8) + struct.pack("<3Q", 0, 0, 0))
         self._msg_ids: dict[str, int] = {}
+
+    @property
+    def bytes_written(self) -> int:
+        return self._file.tell()
 
     def _message(self, kind: bytes, payload: bytes) -> None:
         if len(payload) > 0xFFFF:
