@@ -18,6 +18,7 @@ class Px4Mode(enum.Enum):
     AUTO_MISSION = (4, 4)
     AUTO_RTL = (4, 5)
     AUTO_LAND = (4, 6)
+    AUTO_FOLLOW_TARGET = (4, 8)
     ACRO = (5, 0)
     OFFBOARD = (6, 0)
     STABILIZED = (7, 0)
@@ -56,13 +57,14 @@ class Px4Mode(enum.Enum):
 NAV_STATE = {Px4Mode.MANUAL: 0, Px4Mode.ALTCTL: 1, Px4Mode.POSCTL: 2, Px4Mode.AUTO_MISSION: 3,
              Px4Mode.AUTO_LOITER: 4, Px4Mode.AUTO_RTL: 5, Px4Mode.ACRO: 10, Px4Mode.OFFBOARD: 14,
              Px4Mode.STABILIZED: 15, Px4Mode.AUTO_TAKEOFF: 17, Px4Mode.AUTO_LAND: 18,
-             Px4Mode.ORBIT: 21}
+             Px4Mode.AUTO_FOLLOW_TARGET: 19, Px4Mode.ORBIT: 21}
 #: lib/modes/ui.hpp nav_state_names, for the modes above
 MODE_NAMES = {Px4Mode.MANUAL: "Manual", Px4Mode.ALTCTL: "Altitude", Px4Mode.POSCTL: "Position",
               Px4Mode.AUTO_MISSION: "Mission", Px4Mode.AUTO_LOITER: "Hold",
               Px4Mode.AUTO_RTL: "Return", Px4Mode.ACRO: "Acro", Px4Mode.OFFBOARD: "Offboard",
               Px4Mode.STABILIZED: "Stabilized", Px4Mode.AUTO_TAKEOFF: "Takeoff",
-              Px4Mode.AUTO_LAND: "Land", Px4Mode.ORBIT: "Orbit"}
+              Px4Mode.AUTO_LAND: "Land", Px4Mode.AUTO_FOLLOW_TARGET: "Follow Target",
+              Px4Mode.ORBIT: "Orbit"}
 #: lib/modes/standard_modes.hpp for a multicopter (others are MAV_STANDARD_MODE_NON_STANDARD)
 STANDARD_MODE = {Px4Mode.AUTO_RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
                  Px4Mode.AUTO_MISSION: mavlink.MAV_STANDARD_MODE_MISSION,
@@ -79,7 +81,9 @@ MANUAL_INPUT_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mod
 FLOWN_MODES = {Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.MANUAL,
                Px4Mode.ACRO, Px4Mode.AUTO_TAKEOFF,
                Px4Mode.AUTO_LOITER, Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND, Px4Mode.AUTO_MISSION,
-               Px4Mode.OFFBOARD, Px4Mode.ORBIT}
+               Px4Mode.OFFBOARD, Px4Mode.ORBIT, Px4Mode.AUTO_FOLLOW_TARGET}
+#: Modes PX4 never arms in (mode_req_prevent_arming): switch to another mode first.
+PREVENTS_ARMING = {Px4Mode.AUTO_FOLLOW_TARGET}
 
 
 class LandedState(enum.IntEnum):

@@ -13,6 +13,7 @@ import enum
 import math
 
 from froshe_flight.frames import G_M_S2
+from froshe_flight.px4.follow_target import FollowTarget
 from froshe_flight.px4.mission import Mission
 from froshe_flight.px4.modes import Px4Mode
 from froshe_flight.px4.motion_planning import Limits, PositionSmoothing, TrajectorySetpoint
@@ -54,6 +55,8 @@ class Navigator:
         self._phase_t = 0.0
         self.takeoff_done = False
         self.mission = Mission(params)
+        self.follow = FollowTarget(params, dt)
+        self.time_s = 0.0                         # the commander's clock, for Follow Target
         self.request: Px4Mode | None = None       # a mode change the mission asks for
         self.landed = True                        # the commander's land detector
         self.geo = None                           # the commander: local_from_global, home ...
@@ -97,6 +100,8 @@ class Navigator:
         self._yaw_sp_prev = last.yaw if last is not None and math.isfinite(last.yaw) else yaw
         self._yaw_rate_ff = 0.0
         self._update_limits(pos, takeoff=False)
+        if mode == Px4Mode.AUTO_FOLLOW_TARGET:
+            self.follow.activate(pos, self.yaw, self.home[2])
 
     def reposition(self, target, yaw: float | None = None) -> None:
         """A new Hold target: PX4 flies it from here (previous = the trajectory's position)."""
@@ -203,6 +208,8 @@ class Navigator:
             return self._mission(pos, yaw)
         if mode == Px4Mode.ORBIT:
             return self._orbit(pos)
+        if mode == Px4Mode.AUTO_FOLLOW_TARGET:
+            return self.follow.update(pos, self.time_s)
         if mode == Px4Mode.AUTO_TAKEOFF:
             out = self._fly(pos, takeoff=True)
             # PX4 (mission_block.cpp): the take-off is reached once the vehicle is within

@@ -292,6 +292,14 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
         if self.logger is not None:
             self.logger.log_message(M.MAV_SEVERITY_INFO, f"[tune_control] {tune}"[:127])
 
+    def _on_follow_target(self, link, msg) -> None:
+        """PX4's receiver: the target's position and NED velocity at the time of receipt
+        (its own timestamp, accelerations, attitude and covariances are not used)."""
+        if self.fc.ekf.origin is None:
+            return                                   # no local frame to put it in yet
+        pos = self.commander.local_from_global(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt)
+        self.commander.navigator.follow.measure(self.clock.time_s, tuple(pos), tuple(msg.vel))
+
     def _on_ftp(self, link, msg) -> None:
         self.ftp.handle(link, msg)
 
@@ -307,8 +315,9 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
 
 
 # messages PX4 reads with no target check (SERIAL_CONTROL: mavlink_receiver's shell input)
-# and FILE_TRANSFER_PROTOCOL (target 0 or ours, checked by the FTP server)
-_UNTARGETED = {"HEARTBEAT", "PING", "TIMESYNC", "SERIAL_CONTROL", "FILE_TRANSFER_PROTOCOL"}
+# FILE_TRANSFER_PROTOCOL (target 0 or ours, checked by the FTP server) and FOLLOW_TARGET (none)
+_UNTARGETED = {"HEARTBEAT", "PING", "TIMESYNC", "SERIAL_CONTROL", "FILE_TRANSFER_PROTOCOL",
+               "FOLLOW_TARGET"}
 # messages PX4 takes with target_system 0 (setpoints; PING/TIMESYNC/HEARTBEAT carry no check)
 _BROADCAST_OK = {"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
                  "SET_ATTITUDE_TARGET"}
@@ -333,6 +342,7 @@ _HANDLERS = {
                                        "LOG_REQUEST_END")},
     "SERIAL_CONTROL": Autopilot._on_serial_control,
     "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+    "FOLLOW_TARGET": Autopilot._on_follow_target,
     "PLAY_TUNE": Autopilot._on_tune,
     "PLAY_TUNE_V2": Autopilot._on_tune,
     **{t: Autopilot._on_mission for t in (

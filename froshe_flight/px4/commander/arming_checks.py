@@ -3,12 +3,12 @@ control, mission, offboard signal) before the vehicle may arm in its mode.
 """
 from __future__ import annotations
 
-from froshe_flight.px4.modes import FLOWN_MODES, MANUAL_INPUT_MODES, Px4Mode
+from froshe_flight.px4.modes import FLOWN_MODES, MANUAL_INPUT_MODES, PREVENTS_ARMING, Px4Mode
 
 
 # modes PX4 flies on the position estimate (a Land descends on what is left of it)
 NEEDS_POSITION = {Px4Mode.POSCTL, Px4Mode.ORBIT, Px4Mode.AUTO_LOITER, Px4Mode.AUTO_MISSION, Px4Mode.AUTO_RTL,
-                  Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD}
+                  Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD, Px4Mode.AUTO_FOLLOW_TARGET}
 
 
 class ArmingChecks:
@@ -16,6 +16,8 @@ class ArmingChecks:
 
     def arming_failure(self) -> str | None:
         st = self.fc.ekf.status
+        if self.mode in PREVENTS_ARMING:
+            return "Arming denied: Mode not suitable for arming"
         if not st.attitude_ok:
             return "Arming denied: attitude estimate not ready"
         gnss_ok = st.gps_checks_ok and st.gps_fusing

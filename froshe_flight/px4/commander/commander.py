@@ -321,6 +321,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
             self.manual_target = self.manual.rate_target()
             return Setpoint(position=tuple(self._pos()))           # unused: body rates fly
         nav.landed = self.landed
+        nav.time_s = self.now
         sp = nav.update(self._pos(), self._yaw())
         if self.mode == Px4Mode.AUTO_TAKEOFF and nav.takeoff_done:
             # within NAV_MC_ALT_RAD: Hold keeps the take-off setpoint (PX4's loiter after
