@@ -287,6 +287,30 @@ def test_saved_one_two_uav_grid_is_its_table():
     assert markdown(summarise(rows), _versions(rows)) == (folder / "table.md").read_text()
 
 
+def test_the_one_two_uav_heldout_re_flight_is_its_table_and_the_page_quotes_it():
+    """docs/results/one-two-uav-heldout-seeds-10-12 (amendment 4): 144 valid rows of the four
+    headline strategies, 1 and 2 UAVs, every cell three paired seeds, one software version,
+    no contact, all landed; its table.md is the one the rows give; the page quotes each
+    cell's best-baseline row and both means, the README both means."""
+    import re
+    folder = ROOT / "docs" / "results" / "one-two-uav-heldout-seeds-10-12"
+    rows, problems, _ = read_rows(folder / "results.jsonl")
+    assert problems == [] and len(rows) == 144 and [invalid_reason(r) for r in rows] == [None] * 144
+    assert {r["strategy"] for r in rows} == {"froshe", "fame", "burgard2005", "greedy"}
+    assert {r["vehicles"] for r in rows} == {1, 2} and {r["seed"] for r in rows} == {10, 11, 12}
+    assert {r["version"] for r in rows} == {"a40bfab"} and not (folder / "IN-PROGRESS.md").exists()
+    assert sum(r["collisions"] for r in rows) == 0 and all(r["all_landed_disarmed"] for r in rows)
+    table = (folder / "table.md").read_text()
+    assert markdown(summarise(rows), _versions(rows)) == table
+    assert all(len(c["common_seeds"]) == 3 for g in summarise(rows)["headline"]["groups"] for c in g["cells"])
+    for n in ("2 UAVs", "1 UAV"):
+        part = table.split(f"### {n}\n")[1].split("\n## ")[0].split("\n### ")[0]
+        assert _page_copies(part, ("**Mean over",)) == []
+        assert [line for line in _page_copies(part, ("| forest |", "| grass |")) if "**best:" in line] == []
+        ratio, lo, hi = re.search(r": ([0-9.]+), 95 % interval \[([0-9.]+), ([0-9.]+)\]", part).groups()
+        assert f"**{ratio} [{lo}, {hi}]**" in (ROOT / "README.md").read_text()
+
+
 def _page_copies(table: str, starts: tuple[str, ...], page: str = "docs/paper-comparison.md") -> list[str]:
     """The lines of a saved grid's table.md that the page quotes, missing from it."""
     readme = (ROOT / page).read_text()
