@@ -1,7 +1,10 @@
 """Scripted flights (`froshe fly`): take off, fly a pattern on the estimate, land; measure.
 
-The flight phases here drive the vehicle's setpoint directly; the autopilot's commander
-(modes, arming checks, failsafes) sits on top of the same Vehicle for MAVLink clients.
+The flight phases here drive the vehicle's setpoint directly, as an offboard computer would;
+the autopilot's commander (modes, arming checks, failsafes) sits on top of the same Vehicle
+for MAVLink clients. With a log folder the vehicle's emulated PX4 runs beside the script
+only to arm, disarm, keep the battery and write its ULog (in Offboard: the setpoints come
+from outside its navigator); its commander never takes over the setpoint.
 """
 from __future__ import annotations
 
@@ -9,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from pathlib import Path
 
 from froshe_flight.clock import SimClock
 from froshe_flight.msg import NAN, Setpoint
@@ -31,13 +36,38 @@ class Flight:
     vehicle: Vehicle
     recorder: TrackRecorder
     phases: dict[str, tuple[float, float]] = field(default_factory=dict)   # name -> (t0, t1)
+    autopilot: object | None = None           # the emulated PX4 that logs the flight, if any
+
+    def after_tick(self) -> None:
+        self.recorder()
+        ap = self.autopilot
+        if ap is not None:
+            if self.sim.clock.tick % ap.fc.rates.position_control == 0:
+                ap.commander.update_battery()
+            ap.publish()
 
     def run(self, seconds: float, each_tick=None) -> None:
         def tick():
-            self.recorder()
+            self.after_tick()
             if each_tick is not None:
                 each_tick()
         self.sim.run(seconds, tick)
+
+    def arm(self) -> None:
+        if self.autopilot is not None:
+            self.autopilot.commander.arm(force=True)   # the script has checked the estimate
+        else:
+            self.vehicle.fc.arm()
+
+    def disarm(self) -> None:
+        if self.autopilot is not None:
+            self.autopilot.commander.disarm(force=True, reason="Disarmed by the script: landed")
+        else:
+            self.vehicle.fc.disarm()
+
+    def close(self) -> None:
+        if self.autopilot is not None:
+            self.autopilot.close()
 
     def phase(self, name: str, seconds: float, each_tick=None) -> None:
         t0 = self.sim.clock.time_s
@@ -46,13 +76,19 @@ class Flight:
 
 
 def new_flight(airframe: str = "x500", seed: int = 0, settings: dict | None = None,
-               home=DEFAULT_HOME) -> Flight:
+               home=DEFAULT_HOME, log_dir: Path | None = None) -> Flight:
     settings = settings or load_settings()
     clock = SimClock(int(settings["rates_hz"]["physics"]))
     vehicle = Vehicle(clock, airframe, home=home, seed=seed, settings=settings)
     sim = Simulation(clock, [vehicle])
     every = clock.divider(settings["rates_hz"]["track"], "rates_hz.track")
-    return Flight(sim, vehicle, TrackRecorder(vehicle, every))
+    autopilot = None
+    if log_dir is not None:
+        from froshe_flight.px4.autopilot import Autopilot
+        from froshe_flight.px4.modes import Px4Mode
+        autopilot = Autopilot(vehicle.fc, log_dir=log_dir)
+        autopilot.commander.mode = Px4Mode.OFFBOARD
+    return Flight(sim, vehicle, TrackRecorder(vehicle, every), autopilot=autopilot)
 
 
 def takeoff(f: Flight, altitude_m: float, timeout_s: float = 60.0) -> None:
@@ -68,7 +104,7 @@ def takeoff(f: Flight, altitude_m: float, timeout_s: float = 60.0) -> None:
         if f.sim.clock.time_s - t0 > timeout_s:
             raise FlightError(f"estimator did not converge within {timeout_s} s: {v.ekf.status}")
         f.run(0.1)
-    v.fc.arm()
+    f.arm()
     target_d = v.fc.ground_down_m - altitude_m
     v.fc.setpoint = Setpoint(position=(v.ekf.p[0], v.ekf.p[1], target_d), yaw=v.ekf.euler[2])
     t0 = f.sim.clock.time_s
@@ -97,7 +133,7 @@ def land(f: Flight, timeout_s: float = 60.0) -> None:
             break
         if t - t0 > timeout_s:
             raise FlightError(f"did not land within {timeout_s} s")
-    v.fc.disarm()
+    f.disarm()
     f.phase("landed", 1.0)
 
 
@@ -116,16 +152,24 @@ def follow_path(f: Flight, waypoints: list[tuple[float, float]], speed_m_s: floa
             v.fc.setpoint = Setpoint(position=(n0 + un * s, e0 + ue * s, down_m),
                                   velocity=(un * speed_m_s, ue * speed_m_s, 0.0), yaw=yaw)
             f.sim.step()
-            f.recorder()
+            f.after_tick()
     v.fc.setpoint = Setpoint(position=(waypoints[-1][0], waypoints[-1][1], down_m), yaw=yaw)
 
 
 def fly_pattern(pattern: str, airframe: str = "x500", seed: int = 0, altitude_m: float = 2.0,
-                settings: dict | None = None) -> tuple[Flight, dict]:
-    """Fly one of PATTERNS; returns the flight and its summary figures."""
+                settings: dict | None = None, log_dir: Path | None = None) -> tuple[Flight, dict]:
+    """Fly one of PATTERNS; returns the flight and its summary figures (and with `log_dir`
+    the vehicle's ULog there, closed when the flight ends)."""
     if pattern not in PATTERNS:
         raise ValueError(f"unknown pattern {pattern!r}; choose from {', '.join(PATTERNS)}")
-    f = new_flight(airframe, seed, settings)
+    f = new_flight(airframe, seed, settings, log_dir=log_dir)
+    try:
+        return f, _fly(f, pattern, altitude_m)
+    finally:
+        f.close()
+
+
+def _fly(f: Flight, pattern: str, altitude_m: float) -> dict:
     v = f.vehicle
     takeoff(f, altitude_m)
     n0, e0, d0 = v.fc.setpoint.position
@@ -142,7 +186,7 @@ def fly_pattern(pattern: str, airframe: str = "x500", seed: int = 0, altitude_m:
         f.phases["square"] = (t0, f.sim.clock.time_s)
         f.phase("hold", 2.0)
     land(f)
-    return f, summarize(f, pattern, (n0, e0, d0))
+    return summarize(f, pattern, (n0, e0, d0))
 
 
 def summarize(f: Flight, pattern: str, start_ned) -> dict:

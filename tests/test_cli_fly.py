@@ -29,6 +29,39 @@ def test_froshe_fly_writes_track_plot_and_summary(tmp_path, capsys):
     assert (out / "track.png").stat().st_size > 10_000
 
 
+def test_froshe_fly_writes_the_vehicles_ulog_whose_track_is_the_csvs_estimate(tmp_path, capsys):
+    """The ULog of a `froshe fly` run: pyulog reads the logged topics, every parameter and the
+    arm and disarm messages; its local position at each logged instant is track.csv's
+    estimate at that instant (float32 against six decimals); --no-ulog writes none."""
+    import numpy as np
+    from pyulog import ULog
+
+    out = tmp_path / "out"
+    assert main(["fly", "--pattern", "hover", "--out", str(out)]) == 0
+    (path,) = (out / "logs").glob("*/*.ulg")
+    assert f"ULog: {path}" in capsys.readouterr().out
+    log = ULog(str(path))
+    assert {d.name for d in log.data_list} >= {"sensor_combined", "vehicle_local_position",
+                                                "vehicle_attitude", "actuator_motors",
+                                                "vehicle_status", "battery_status"}
+    assert len(log.initial_parameters) > 200 and log.initial_parameters["MPC_XY_P"] > 0
+    texts = [m.message for m in log.logged_messages]
+    assert texts[0] == "Armed by external command" and "Disarmed by the script: landed" in texts
+    assert set(log.get_dataset("vehicle_status").data["nav_state"]) == {14}      # Offboard
+    battery = log.get_dataset("battery_status").data["remaining"]
+    assert battery[-1] < battery[0]                                             # it drained
+    track = np.genfromtxt(out / "track.csv", delimiter=",", names=True)
+    by_us = {int(round(t * 1e6)): (n, e, d) for t, n, e, d in
+             zip(track["t_s"], track["est_n_m"], track["est_e_m"], track["est_d_m"])}
+    lp = log.get_dataset("vehicle_local_position").data
+    pairs = [(by_us[int(t)], (x, y, z)) for t, x, y, z in zip(lp["timestamp"], lp["x"], lp["y"], lp["z"])
+             if int(t) in by_us]
+    assert len(pairs) > 200                                  # the whole flight, at 10 Hz or more
+    assert max(abs(a - b) for est, logged in pairs for a, b in zip(est, logged)) < 2e-6
+    assert main(["fly", "--pattern", "hover", "--no-ulog", "--out", str(tmp_path / "quiet")]) == 0
+    assert not (tmp_path / "quiet" / "logs").exists()
+
+
 def test_bad_settings_file_is_a_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[rates_hz]\ngps = 7\n")

@@ -158,3 +158,62 @@ async def test_stock_mavsdk_lists_and_downloads_the_log_byte_for_byte(tmp_path):
             assert results[-1] == LogFilesResult.SUCCESS
     assert out.read_bytes() == path.read_bytes()
     assert {d.name for d in ULog(str(out)).data_list} == TOPICS
+
+
+def test_the_ground_station_downloads_the_newest_log_whole_over_a_lossy_link(tmp_path):
+    """ground_station.log_download over UDP through a radio that drops every 5th LOG_DATA:
+    the newest of two logs (by time) comes down byte for byte, named as QGroundControl names
+    it; the dropped ranges were asked for again."""
+    import socket
+    import threading
+
+    from froshe_flight.mavlink.link import LinkKind
+    from froshe_flight.mavlink.transport import UdpTransport
+    from froshe_flight.sitl import build_fleet, run_realtime
+    from ground_station.log_download import download_newest
+    from missions.link import RealtimeLink
+    from tests.sitl_harness import Relay
+
+    class Lossy(Relay):
+        def __init__(self, gs_port):
+            self.parser, self.log_data, self.dropped = D.MAVLink(None), 0, 0
+            self.parser.robust_parsing = True
+            super().__init__(gs_port)
+
+        def down(self, data):
+            msgs = self.parser.parse_buffer(data) or []
+            if any(m.get_type() == "LOG_DATA" for m in msgs):
+                self.log_data += 1
+                if self.log_data % 5 == 0:
+                    self.dropped += 1
+                    return False
+            return True
+
+    logs = tmp_path / "instance-0" / "log"
+    (logs / "2026-01-01").mkdir(parents=True)
+    (logs / "2026-01-02").mkdir()
+    older, newest = logs / "2026-01-01" / "23_59_00.ulg", logs / "2026-01-02" / "00_00_30.ulg"
+    older.write_bytes(b"old" * 1000)
+    newest.write_bytes(bytes(range(251)) * 100 + b"tail")           # 25 104 bytes, 279 chunks
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        gs_port = s.getsockname()[1]
+    radio = Lossy(gs_port)
+    fleet = build_fleet(1, state_dir=tmp_path)
+    fleet.autopilots[0].add_link(UdpTransport(("127.0.0.1", 0), ("127.0.0.1", radio.port)),
+                                 LinkKind.NORMAL, "radio")
+    done = threading.Event()
+    sim = threading.Thread(target=run_realtime, args=(fleet, 1.0), kwargs={"stop": done.is_set}, daemon=True)
+    sim.start()
+    link = RealtimeLink(f"udpin:127.0.0.1:{gs_port}")
+    try:
+        got = download_newest(link, 1, tmp_path / "down")
+    finally:
+        link.close()
+        done.set()
+        sim.join(timeout=10)
+        fleet.close()
+        radio.close()
+    assert got.complete and got.size == newest.stat().st_size
+    assert got.path.name == "log_1_2026-01-02_00-00-30.ulg"
+    assert got.path.read_bytes() == newest.read_bytes() and radio.dropped >= 50

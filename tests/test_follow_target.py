@@ -4,7 +4,6 @@ FLW_TGT_HT above home, facing it; stock MAVSDK's follow_me sets the FLW_TGT_* pa
 starts, feeds the target and stops to Hold over UDP."""
 from __future__ import annotations
 
-import asyncio
 import math
 
 import pytest

@@ -189,7 +189,8 @@ def test_gs_killed_mid_flight_leaves_the_vehicle_to_px4_and_restore_puts_everyth
 
 def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
     """SIGTERM in flight: every vehicle still under mission control lands, the record says
-    interrupted, and the vehicles' own parameters are put back once they are down."""
+    interrupted, the vehicles' own parameters are put back once they are down, and the
+    vehicle's ULog of the flight comes down into the run folder byte for byte."""
     world = ["--world", "grass", "--area", "1600", "--seed", "1"]
     sitl = Run(["-m", "froshe_flight.cli", "sitl", "--vehicles", "1", *world, "--state-dir", str(tmp_path / "st")])
     try:
@@ -207,6 +208,9 @@ def test_gs_sigterm_stops_cleanly_and_marks_the_record(tmp_path):
         assert "aborted, disarmed" in rec["vehicles"][0]["outcome"]
         assert (tmp_path / "gs" / "vehicle-parameters.restored.json").exists()
         assert not (tmp_path / "gs" / "vehicle-parameters.json").exists()
+        (flown,) = (tmp_path / "st" / "instance-0" / "log").glob("*/*.ulg")
+        (got,) = (tmp_path / "gs" / "logs" / "vehicle0").glob("log_0_*.ulg")
+        assert got.read_bytes() == flown.read_bytes() and f"vehicle 0: ULog {got} (" in out
     finally:
         sitl.proc.terminate()
         sitl.finish(20)

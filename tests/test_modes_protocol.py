@@ -24,7 +24,7 @@ def test_modes_and_protocol_version_as_px4_answers_them(tmp_path, new_pilot):
         result, every = _replies(pilot, "AVAILABLE_MODES", M.MAV_CMD_REQUEST_MESSAGE,
                                  M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0)
         assert result == M.MAV_RESULT_ACCEPTED and [m.mode_index for m in every] == list(range(1, n + 1))
-        assert {m.number_modes for m in every} == {n} == {12}
+        assert {m.number_modes for m in every} == {n} == {13}
         by_mode = {m.custom_mode: m for m in every}
         pos = by_mode[Px4Mode.POSCTL.custom_mode]
         assert pos.standard_mode == M.MAV_STANDARD_MODE_POSITION_HOLD and pos.properties == \
@@ -32,6 +32,8 @@ def test_modes_and_protocol_version_as_px4_answers_them(tmp_path, new_pilot):
         acro = by_mode[Px4Mode.ACRO.custom_mode]
         assert acro.mode_name == "Acro" and acro.standard_mode == M.MAV_STANDARD_MODE_NON_STANDARD
         assert acro.properties & M.MAV_MODE_PROPERTY_ADVANCED
+        follow = by_mode[Px4Mode.AUTO_FOLLOW_TARGET.custom_mode]
+        assert follow.mode_name == "Follow Target" and follow.standard_mode == M.MAV_STANDARD_MODE_NON_STANDARD
         rtl = by_mode[Px4Mode.AUTO_RTL.custom_mode]
         assert rtl.standard_mode == M.MAV_STANDARD_MODE_SAFE_RECOVERY and rtl.mode_name == ""
         result, one = _replies(pilot, "AVAILABLE_MODES", M.MAV_CMD_REQUEST_MESSAGE,

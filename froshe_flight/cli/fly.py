@@ -36,7 +36,8 @@ def _fly(args: argparse.Namespace) -> int:
     print(f"-- Flying '{args.pattern}' with {args.airframe} (seed {args.seed})")
     wall0 = time.perf_counter()
     try:
-        flight, summary = fly_pattern(args.pattern, args.airframe, args.seed, args.altitude, settings)
+        flight, summary = fly_pattern(args.pattern, args.airframe, args.seed, args.altitude, settings,
+                                      log_dir=None if args.no_ulog else out / "logs")
     except FlightError as exc:
         print(f"froshe: did not complete: {exc}", file=sys.stderr)
         return EXIT_INCOMPLETE
@@ -51,6 +52,8 @@ def _fly(args: argparse.Namespace) -> int:
     print(f"SIM TIME -- {summary['sim_time_s']:.2f} s | WALL TIME -- {wall:.2f} s | "
           f"REAL-TIME FACTOR -- {summary['real_time_factor']:.1f} x")
     print(f"Track: {out / 'track.csv'}  Plot: {out / 'track.png'}")
+    if flight.autopilot is not None and flight.autopilot.logger.files:
+        print(f"ULog: {flight.autopilot.logger.files[-1]}")
     if json_path:
         write_json_atomic(json_path, summary)
     return EXIT_COMPLETED
@@ -73,5 +76,7 @@ def add(sub) -> None:
                      help="TOML file overriding froshe_flight/data/simulation.toml")
     fly.add_argument("--out", default=None, help="output folder (default out/fly-PATTERN)")
     fly.add_argument("--json", default=None, help="write the summary figures to this file")
+    fly.add_argument("--no-ulog", action="store_true",
+                     help="write no ULog (default: the vehicle's PX4 log in OUT/logs)")
     fly.set_defaults(func=_fly)
 

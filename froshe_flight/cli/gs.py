@@ -78,10 +78,42 @@ def _gs(args: argparse.Namespace) -> int:
               f"the envelope's failsafes; once landed: froshe gs --connect ... --restore {saved}")
     else:
         _put_back(urls, saved, "after the flight")
+    if not args.no_log_download:
+        _download_logs(urls, Path(args.out) / "logs")
     print(summary_table(record))
     print(f"Output: {args.out}/ (record.json, map.png, coverage.png, live_map.png, replay.npz, vehicle*.tlog; "
           f"watch it again: froshe replay {args.out})")
     return outcome_code(record)
+
+
+def _download_logs(urls: list[str], folder: Path) -> None:
+    """Each vehicle's newest ULog into `folder`/vehicleN (PX4's log download); a vehicle that
+    does not answer is said so, and nothing already written is touched."""
+    from missions.link import RealtimeLink
+    from ground_station.log_download import download_newest
+    print("downloading each vehicle's newest ULog:")
+    for i, url in enumerate(urls):
+        link = RealtimeLink(url, f"vehicle{i}")
+        try:
+            t_end, target = time.monotonic() + 5.0, None
+            while target is None and time.monotonic() < t_end:
+                target = next((m.get_srcSystem() for m in link.poll() if m.get_type() == "HEARTBEAT"
+                               and m.get_srcComponent() == 1), None)
+                time.sleep(0.02)
+            if target is None:
+                print(f"vehicle {i}: no heartbeat, no log downloaded")
+                continue
+            got = download_newest(link, target, folder / f"vehicle{i}")
+            if got.path is None:
+                print(f"vehicle {i}: {got.reason}")
+            elif got.complete:
+                print(f"vehicle {i}: ULog {got.path} ({got.size} bytes)")
+            else:
+                print(f"vehicle {i}: ULog INCOMPLETE, {got.reason}: kept as {got.path}")
+        except OSError as exc:
+            print(f"vehicle {i}: no log downloaded ({exc})")
+        finally:
+            link.close()
 
 
 def _sessions(urls: list[str]):
@@ -203,6 +235,8 @@ def add(sub) -> None:
     gs.add_argument("--preflight-wait", type=POSITIVE, default=60.0,
                     help="before a flight: seconds a vehicle may take to come GO (the preflight "
                          "and envelope run before any arming)")
+    gs.add_argument("--no-log-download", action="store_true",
+                    help="after the flight, do not download each vehicle's newest ULog into OUT/logs")
     gs.add_argument("--restore", metavar="FILE", default=None,
                     help="put back the parameters saved in FILE before a flight, read back, and exit")
     gs.set_defaults(func=_gs)

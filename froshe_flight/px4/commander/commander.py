@@ -294,8 +294,7 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
     # --- the periodic update (position-control rate) -------------------------------------
     def update(self) -> None:
         v = self.fc
-        self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
-        self.battery.update(v.esc_thrust_fractions() if v.armed else (), self.dt)
+        self.update_battery()
         if self.home is None and not v.armed and v.ekf.status.converged:
             self._set_home_here()
             self.say(INFO, "Home position set")
@@ -305,6 +304,13 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
             self._failsafe_delay()
         if v.armed:
             v.setpoint = self._setpoint()
+
+    def update_battery(self) -> None:
+        """The battery's drain over one position-control period (also run on its own when a
+        script flies the vehicle, `froshe fly`)."""
+        v = self.fc
+        self.battery.failed = v.failures.state(BATTERY_UNIT) != 0     # injected: disconnected
+        self.battery.update(v.esc_thrust_fractions() if v.armed else (), self.dt)
 
     def _setpoint(self) -> Setpoint:
         nav = self.navigator

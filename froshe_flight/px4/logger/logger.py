@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import platform
+from collections import deque
 from datetime import datetime, timedelta, timezone
 from importlib import metadata
 from pathlib import Path
@@ -21,6 +22,8 @@ from froshe_flight.px4.logger.ulog import ULogWriter, struct_for
 
 TOPICS_FILE = Path(__file__).with_name("logger_topics.txt")
 STOP_AFTER_DISARM_S = 1.0            # PX4 writes its post-flight counters, then closes
+MESSAGE_QUEUE = 8                    # uORB queue length of PX4's mavlink_log topic
+PENDING_US = 1_000_000               # ... of which those of the last second open the file
 SYNC_PERIOD_US = 500_000             # PX4's sync marker period; the file is flushed with it
 VERSION_RELEASE = (1 << 24) | (15 << 16) | (0 << 8) | 255     # as AUTOPILOT_VERSION: v1.15.0
 
@@ -80,6 +83,7 @@ class Logger:
         self._next_sync_us = 0
         self._params_version = -1
         self._params_written: dict[str, float] = {}
+        self._pending: deque = deque(maxlen=MESSAGE_QUEUE)
 
     # --- when a file is open ------------------------------------------------------------
     def _wanted(self) -> bool:
@@ -185,6 +189,10 @@ class Logger:
         self._last_pub_us = [now] * len(self._topics)
         self._next_sync_us = now
         self._stop_at_us = None
+        for record in self._pending:                          # what came just before the file
+            if now - record[1] <= PENDING_US:
+                w.logged(*record)
+        self._pending.clear()
         return path
 
     def _write_parameter(self, name: str) -> None:
@@ -201,11 +209,16 @@ class Logger:
         self._params_version = params.version
 
     def log_message(self, severity: int, text: str) -> None:
-        """A logged string ('L'), as PX4 logs what it sends as STATUSTEXT."""
+        """A logged string ('L'), as PX4 logs what it sends as STATUSTEXT. With no file open
+        the last few wait, as in PX4's mavlink_log queue, for the file the arming opens."""
+        record = (min(max(int(severity), 0), 7), self.clock.time_us, text)
         if self.writer is not None:
-            self.writer.logged(min(max(int(severity), 0), 7), self.clock.time_us, text)
+            self.writer.logged(*record)
+        else:
+            self._pending.append(record)
 
     def stop(self) -> None:
+        self._pending.clear()
         if self.writer is not None:
             self.writer.sync()
             self.writer.close()
