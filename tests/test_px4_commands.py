@@ -218,3 +218,31 @@ def test_failsafe_delay_is_left_by_a_mode_switch_and_can_be_zero(tmp_path):
     c.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
     c.run(6.0)
     assert ap.commander.mode == Px4Mode.AUTO_LAND
+
+
+def test_a_reposition_during_the_takeoff_is_flown_and_one_while_disarmed_only_switches_to_hold(tmp_path):
+    """PX4's commander answers DO_REPOSITION by switching to Hold: disarmed it is accepted
+    and nothing moves; armed it is flown even while the take-off is still on the ground (as
+    MAVSDK-Python's goto.py sends it one second after `takeoff`)."""
+    from tests.test_autopilot_messages import _fleet, _ready
+
+    fleet, (c,) = _fleet(tmp_path)
+    ap = fleet.autopilots[0]
+    _ready(c, ap)
+    lat, lon, alt = ap.commander.global_position()
+    goto = M.MAVLink_command_int_message(1, 1, M.MAV_FRAME_GLOBAL, M.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                                         M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0,
+                                         int(round((lat + 1e-4) * 1e7)), int(round(lon * 1e7)), alt + 20.0)
+    c.send(goto)
+    assert [m.result for m in c.run(0.3) if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+    assert ap.commander.mode == Px4Mode.AUTO_LOITER and not ap.commander.armed
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert c.command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7).result == M.MAV_RESULT_ACCEPTED
+    c.run(1.0)
+    assert ap.commander.landed                                  # still on the ground
+    c.send(goto)
+    assert [m.result for m in c.run(0.3) if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+    c.run(20.0)
+    home = ap.commander.home
+    assert home.ned[2] - ap.fc.ekf.p[2] == pytest.approx(20.0, abs=0.3)
+    assert ap.fc.ekf.p[0] - home.ned[0] == pytest.approx(11.1, abs=0.3)   # 1e-4 deg north

@@ -257,8 +257,11 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
         return ACCEPTED
 
     def reposition(self, lat: float, lon: float, alt: float, yaw: float, speed: float) -> int:
-        if not self.armed or self.landed:
-            return TEMPORARILY_REJECTED
+        """DO_REPOSITION: PX4's commander switches to Hold and accepts; the navigator flies
+        the point once armed, also straight from a take-off still climbing off the ground
+        (MAVSDK's goto.py sends it a second after `takeoff`); disarmed, only the mode changes."""
+        if not self.armed:
+            return self.set_mode(Px4Mode.AUTO_LOITER)
         if self.fc.ekf.origin is None:
             return TEMPORARILY_REJECTED
         p = self._pos()
