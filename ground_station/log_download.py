@@ -63,7 +63,8 @@ def download_newest(link, target: int, folder: Path, wait=time.sleep) -> Downloa
     data = bytearray(entry.size)
     have = [False] * ((entry.size + CHUNK - 1) // CHUNK)
     silent = 0
-    while not all(have) and silent < TRIES:
+    deadline = link.now_s() + 60.0 + entry.size / 20_000.0        # 20 kB/s at the least
+    while not all(have) and silent < TRIES and link.now_s() < deadline:
         # from the first missing chunk to the last: one burst fills most gaps at once
         first = have.index(False)
         last = len(have) - 1 - have[::-1].index(False)
@@ -76,8 +77,10 @@ def download_newest(link, target: int, folder: Path, wait=time.sleep) -> Downloa
                 if m.get_type() != "LOG_DATA" or m.id != entry.id or m.get_srcSystem() != target:
                     continue
                 k = m.ofs // CHUNK
-                if m.ofs % CHUNK or k >= len(have) or m.count == 0:
-                    continue
+                if m.ofs % CHUNK or k >= len(have) or m.count != min(CHUNK, entry.size - m.ofs):
+                    continue                          # not a whole chunk of this file
+                if have[k]:
+                    continue                          # a duplicate moves nothing on
                 data[m.ofs:m.ofs + m.count] = bytes(m.data[:m.count])
                 have[k] = True
                 got_any, t_end = True, link.now_s() + GAP_S
@@ -87,6 +90,8 @@ def download_newest(link, target: int, folder: Path, wait=time.sleep) -> Downloa
     folder.mkdir(parents=True, exist_ok=True)
     complete = all(have)
     path = folder / (_name(entry) + ("" if complete else ".part"))
-    path.write_bytes(bytes(data) if complete else bytes(data[:have.index(False) * CHUNK]))
+    kept = bytes(data) if complete else bytes(data[:have.index(False) * CHUNK])
+    path.write_bytes(kept)
     return Download(path, entry.size, complete,
-                    "" if complete else f"{sum(have) * CHUNK} of {entry.size} bytes: the link went silent")
+                    "" if complete else f"the first {len(kept)} of {entry.size} bytes whole: the "
+                                        "link went silent")

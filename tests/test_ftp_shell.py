@@ -91,6 +91,14 @@ def test_ftp_lists_reads_and_errs_as_px4s_mavlink_ftp(tmp_path):
     ftp.one(TERMINATE)
     assert (root / "new.txt").read_bytes() == b"hello"
     assert ftp.one(99)["data"] == bytes((7,))                                    # unknown opcode
+    # bad requests a client may send are answered, never a crash: a folder opened as a file,
+    # a burst read of a session opened for writing (the old size still says there is data)
+    assert ftp.one(OPEN_RO, b"/log")["data"][:1] == bytes((2,))                 # FailErrno
+    assert ftp.one(CREATE, b"/blob.bin")["opcode"] == ACK
+    r = ftp.request(BURST, offset=0, seconds=0.3)
+    assert [(x["opcode"], x["data"][:1]) for x in r] == [(NAK, bytes((2,)))]
+    assert ftp.one(TERMINATE)["opcode"] == ACK
+    assert fleet.sim.clock.time_s > 1.0 and fleet.autopilots[0].fc.armed is False   # still running
 
 
 def _shell(c, text: str, flags=M.SERIAL_CONTROL_FLAG_RESPOND, seconds=0.3) -> str:

@@ -93,8 +93,9 @@ def _download_logs(urls: list[str], folder: Path) -> None:
     from ground_station.log_download import download_newest
     print("downloading each vehicle's newest ULog:")
     for i, url in enumerate(urls):
-        link = RealtimeLink(url, f"vehicle{i}")
+        link = None
         try:
+            link = RealtimeLink(url, f"vehicle{i}")
             t_end, target = time.monotonic() + 5.0, None
             while target is None and time.monotonic() < t_end:
                 target = next((m.get_srcSystem() for m in link.poll() if m.get_type() == "HEARTBEAT"
@@ -113,7 +114,8 @@ def _download_logs(urls: list[str], folder: Path) -> None:
         except OSError as exc:
             print(f"vehicle {i}: no log downloaded ({exc})")
         finally:
-            link.close()
+            if link is not None:
+                link.close()
 
 
 def _sessions(urls: list[str]):

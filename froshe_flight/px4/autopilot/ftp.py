@@ -163,9 +163,10 @@ class MavlinkFtp:
             if name in (".", "..") or full.is_symlink():
                 entry = b"S"
             elif full.is_file():
-                entry = b"F" + name.encode() + b"\t" + str(full.stat().st_size).encode()
+                entry = b"F" + name.encode("utf-8", "surrogateescape") + b"\t" + \
+                    str(full.stat().st_size).encode()
             elif full.is_dir():
-                entry = b"D" + name.encode()
+                entry = b"D" + name.encode("utf-8", "surrogateescape")
             else:
                 entry = b"S"
             if len(out) + len(entry) + 2 > MAX_DATA:
@@ -184,7 +185,11 @@ class MavlinkFtp:
         except OSError:
             size = 0
         fd = self._os(os.open, path, flags, 0o666)
-        self._file = os.fdopen(fd, mode)
+        try:
+            self._file = os.fdopen(fd, mode)
+        except OSError as exc:                         # a folder opened: PX4's read fails later
+            os.close(fd)
+            raise FtpError(ERR_ERRNO, exc.errno or errno.EISDIR) from None
         self._file_size = size
         return 4, struct.pack("<I", size)
 
@@ -278,12 +283,16 @@ class MavlinkFtp:
             try:
                 self._file.seek(b["offset"])
                 data = self._file.read(MAX_DATA)
-            except OSError as exc:
-                out = self._payload(req, NAK, BURST, 2, bytes((ERR_ERRNO, exc.errno & 0xFF)),
+            except (OSError, ValueError) as exc:           # e.g. a session opened for writing
+                err = getattr(exc, "errno", None) or errno.EBADF
+                out = self._payload(req, NAK, BURST, 2, bytes((ERR_ERRNO, err & 0xFF)),
                                     seq=b["seq"], burst_complete=1)
                 self._send(b["link"], b["target"], out)
                 self._burst = None
                 return
+            if not data:                                   # the file shrank since the open
+                self._file_size = b["offset"]
+                continue
             b["sent"] += len(data)
             budget -= packet
             last_of_chunk = b["sent"] > BURST_CHUNK_BYTES and budget < 2 * packet

@@ -18,6 +18,7 @@ from froshe_flight.px4.autopilot.shell_commands import run_line
 DEV_SHELL = M.SERIAL_CONTROL_DEV_SHELL
 CHUNK = 70                                   # SERIAL_CONTROL's data
 PROMPT = "pxh> "
+MAX_LINE = 1024                              # a line longer than this is cut there
 CHUNKS_PER_SEND = 32                         # per MAVLink tick: 2.2 kB, well under a UDP link's
 
 
@@ -44,7 +45,7 @@ class MavlinkShell:
                 line, self._line = self._line, ""
                 self.write(run_line(self.ap, line))
                 self.write(PROMPT)
-            elif ord(c) > 3:
+            elif ord(c) > 3 and len(self._line) < MAX_LINE:
                 self.write(c)                    # pxh echoes what it reads
                 self._line += c
 

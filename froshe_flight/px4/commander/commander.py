@@ -259,11 +259,17 @@ class Commander(ArmingChecks, Failsafes, LandDetector):
     def reposition(self, lat: float, lon: float, alt: float, yaw: float, speed: float) -> int:
         """DO_REPOSITION: PX4's commander switches to Hold and accepts; the navigator flies
         the point once armed, also straight from a take-off still climbing off the ground
-        (MAVSDK's goto.py sends it a second after `takeoff`); disarmed, only the mode changes."""
+        (MAVSDK's goto.py sends it a second after `takeoff`; a NaN altitude keeps the take-off's);
+        disarmed, only the mode changes. Armed on the ground outside a take-off it is refused,
+        so that Hold never flies a point along the ground (PX4 leaves that to its navigator)."""
         if not self.armed:
             return self.set_mode(Px4Mode.AUTO_LOITER)
         if self.fc.ekf.origin is None:
             return TEMPORARILY_REJECTED
+        if self.landed and self.mode != Px4Mode.AUTO_TAKEOFF:
+            return TEMPORARILY_REJECTED               # on the ground, a take-off comes first
+        if self.landed and not math.isfinite(alt) and self.home is not None:
+            alt = self.home.alt_m + (self.home.ned[2] - self.navigator.target[2])   # the take-off's
         p = self._pos()
         n, e = p[0], p[1]
         if math.isfinite(lat) and math.isfinite(lon):
