@@ -7,8 +7,8 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
-from pathlib import Path
 
+from froshe_flight.mavlink.streams import software_version
 from froshe_flight.cli import bench, explore, fly, gs, replay, sitl
 from froshe_flight.cli.options import (EXIT_COMPLETED, EXIT_INCOMPLETE, EXIT_INVALID, EXIT_USAGE,
                                        STRATEGIES, Formatter, UsageError, outcome_code)
@@ -42,21 +42,11 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="froshe", description="`froshe` console script: one entry point, one subcommand per job.",
                      epilog=EPILOG, formatter_class=Formatter)
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {software_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in (fly, sitl, explore, gs, replay, bench):
         command.add(sub)
     return parser
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("froshe-flight")
-    except PackageNotFoundError:                   # run from a source tree, not installed
-        import tomllib
-        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
-        return tomllib.loads(pyproject.read_text())["project"]["version"] if pyproject.is_file() else "unknown"
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

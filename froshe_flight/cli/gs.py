@@ -90,21 +90,19 @@ def _download_logs(urls: list[str], folder: Path) -> None:
     """Each vehicle's newest ULog into `folder`/vehicleN (PX4's log download); a vehicle that
     does not answer is said so, and nothing already written is touched."""
     from missions.link import RealtimeLink
+    from missions.preflight import Session
     from ground_station.log_download import download_newest
     print("downloading each vehicle's newest ULog:")
     for i, url in enumerate(urls):
         link = None
         try:
             link = RealtimeLink(url, f"vehicle{i}")
-            t_end, target = time.monotonic() + 5.0, None
-            while target is None and time.monotonic() < t_end:
-                target = next((m.get_srcSystem() for m in link.poll() if m.get_type() == "HEARTBEAT"
-                               and m.get_srcComponent() == 1), None)
-                time.sleep(0.02)
-            if target is None:
+            beat = Session(link, time.sleep).expect("HEARTBEAT", 5.0,
+                                                    where=lambda m: m.get_srcComponent() == 1)
+            if beat is None:
                 print(f"vehicle {i}: no heartbeat, no log downloaded")
                 continue
-            got = download_newest(link, target, folder / f"vehicle{i}")
+            got = download_newest(link, beat.get_srcSystem(), folder / f"vehicle{i}")
             if got.path is None:
                 print(f"vehicle {i}: {got.reason}")
             elif got.complete:

@@ -9,6 +9,9 @@ from froshe_flight.mavlink.dialect import mavlink
 
 #: tlog timestamps: a fixed epoch plus simulated time (the wall clock never enters)
 EPOCH_BASE_US = 1_767_225_600_000_000        # 2026-01-01T00:00:00Z
+#: what PX4 may queue on a UDP link per MAVLink iteration (get_free_tx_buf: 1500 * 10); its
+#: bulk senders (log download, FTP bursts) fill up to it each time
+UDP_TX_BUFFER_BYTES = 1500 * 10
 
 
 def next_slot_us(due_us: int, interval_us: int, now_us: int) -> int:

@@ -310,6 +310,27 @@ def flight_information(ap):
     return M.MAVLink_flight_information_message(_boot_ms(ap), armed_us, 0, 0)
 
 
+#: what this autopilot reports itself as: PX4 v1.15.0, release (0xMMmmppTT, TT 255)
+FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+
+
+def software_version() -> str:
+    """froshe-flight's own version (installed; from a source tree, pyproject.toml's)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("froshe-flight")
+    except PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+        return tomllib.loads(pyproject.read_text())["project"]["version"] if pyproject.is_file() else "unknown"
+
+
+def vehicle_uid(ap) -> int:
+    """The board's 64-bit UID: "FROSHE" and the instance."""
+    return 0x46524F5348450000 + ap.instance
+
+
 def autopilot_version(ap):
     caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
             | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -318,8 +339,7 @@ def autopilot_version(ap):
             | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
             | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
             | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
-    version = (1 << 24) | (15 << 16) | (0 << 8) | 255          # reports as PX4 v1.15.0 release
-    uid = 0x46524F5348450000 + ap.instance                     # "FROSHE" + instance
+    version, uid = FLIGHT_SW_VERSION, vehicle_uid(ap)
     return M.MAVLink_autopilot_version_message(
         caps, version, version, 0, 0, list(b"froshe\0\0"), [0] * 8, [0] * 8, 0x26AC, 0x0011, uid,
         list(uid.to_bytes(8, "little")) + [0] * 10)

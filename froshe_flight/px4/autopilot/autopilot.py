@@ -27,7 +27,6 @@ from froshe_flight.px4.commander import Commander, WARNING
 from froshe_flight.px4.autopilot.log_transfer import LogTransfer
 from froshe_flight.px4.autopilot.ftp import MavlinkFtp
 from froshe_flight.px4.autopilot.shell import MavlinkShell
-from froshe_flight.px4.autopilot.shell_commands import SEVERITY_LEVEL
 from froshe_flight.px4.flight_controller import FlightController
 from froshe_flight.px4.logger import Logger
 
@@ -188,8 +187,7 @@ class Autopilot(Commands, OffboardInput, MissionTransfer):
             severity, text = c.statustexts.popleft()
             if self.logger is not None:
                 self.logger.log_message(severity, text)
-            if self.shell.open:
-                self.shell.console(SEVERITY_LEVEL.get(severity, "INFO"), "commander", text)
+            self.shell.console(severity, text)
             msg = M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
             for link in self.links:
                 link.send(msg)

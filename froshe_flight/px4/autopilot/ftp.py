@@ -23,6 +23,7 @@ import zlib
 from pathlib import Path
 
 from froshe_flight.mavlink.dialect import mavlink as M
+from froshe_flight.mavlink.link import UDP_TX_BUFFER_BYTES
 
 HEADER = struct.Struct("<HBBBBBBI")          # seq, session, opcode, size, req, burst, pad, offset
 MAX_DATA = 251 - HEADER.size                 # 239
@@ -31,7 +32,6 @@ MAX_DATA = 251 - HEADER.size                 # 239
 ACK, NAK = 128, 129
 (ERR_NONE, ERR_FAIL, ERR_ERRNO, ERR_SIZE, ERR_SESSION, ERR_NO_SESSIONS, ERR_EOF, ERR_UNKNOWN,
  ERR_EXISTS, ERR_PROTECTED, ERR_NOT_FOUND) = range(11)
-BURST_BUDGET = 1500 * 10                     # PX4's free transmit buffer on a UDP link
 BURST_CHUNK_BYTES = 35_000                   # then burst_complete: the client asks again
 IDLE_CLOSE_S = 10.0
 PACKET_BYTES = 3 + 251 + 12                  # a FILE_TRANSFER_PROTOCOL on the wire (MAVLink 2)
@@ -102,16 +102,17 @@ class MavlinkFtp:
                 exc.code = ERR_NOT_FOUND
             data = bytes((exc.code,)) + (bytes((exc.errno & 0xFF,)) if exc.code == ERR_ERRNO else b"")
             size = len(data)
-        out = self._payload(req, opcode, req.opcode, size, data)
+        out = self._payload(req, opcode, size, data)
         if size <= 4:
             self._last_reply = ((req.seq + 1) & 0xFFFF, out)
         self._send(link, target, out)
 
     @staticmethod
-    def _payload(req: Request, opcode: int, req_opcode: int, size: int, data: bytes,
-                 seq: int | None = None, offset: int | None = None, burst_complete=None) -> bytes:
+    def _payload(req: Request, opcode: int, size: int, data: bytes, seq: int | None = None,
+                 offset: int | None = None, burst_complete=None) -> bytes:
+        """The reply to `req`: its header echoed (req_opcode its opcode), the rest as given."""
         head = HEADER.pack((req.seq + 1) & 0xFFFF if seq is None else seq, req.session, opcode,
-                           size, req_opcode, req.burst_complete if burst_complete is None
+                           size, req.opcode, req.burst_complete if burst_complete is None
                            else burst_complete, req.padding,
                            req.offset if offset is None else offset)
         return (head + data[:MAX_DATA]).ljust(251, b"\0")
@@ -150,8 +151,6 @@ class MavlinkFtp:
         return 0, b""
 
     def _list(self, link, target, req):
-        if self.root is None:
-            raise FtpError(ERR_NOT_FOUND)
         path = self._path(req)
         try:
             names = [".", ".."] + sorted(os.listdir(path))
@@ -272,10 +271,10 @@ class MavlinkFtp:
         if b is None:
             return
         self._last_activity_s = self.ap.clock.time_s
-        req, budget, packet = b["req"], BURST_BUDGET, PACKET_BYTES
+        req, budget, packet = b["req"], UDP_TX_BUFFER_BYTES, PACKET_BYTES
         while budget >= 2 * packet:
             if b["offset"] >= self._file_size:
-                out = self._payload(req, NAK, BURST, 1, bytes((ERR_EOF,)), seq=b["seq"],
+                out = self._payload(req, NAK, 1, bytes((ERR_EOF,)), seq=b["seq"],
                                     offset=b["offset"], burst_complete=1)
                 self._send(b["link"], b["target"], out)
                 self._burst = None
@@ -285,7 +284,7 @@ class MavlinkFtp:
                 data = self._file.read(MAX_DATA)
             except (OSError, ValueError) as exc:           # e.g. a session opened for writing
                 err = getattr(exc, "errno", None) or errno.EBADF
-                out = self._payload(req, NAK, BURST, 2, bytes((ERR_ERRNO, err & 0xFF)),
+                out = self._payload(req, NAK, 2, bytes((ERR_ERRNO, err & 0xFF)),
                                     seq=b["seq"], burst_complete=1)
                 self._send(b["link"], b["target"], out)
                 self._burst = None
@@ -296,7 +295,7 @@ class MavlinkFtp:
             b["sent"] += len(data)
             budget -= packet
             last_of_chunk = b["sent"] > BURST_CHUNK_BYTES and budget < 2 * packet
-            out = self._payload(req, ACK, BURST, len(data), data, seq=b["seq"],
+            out = self._payload(req, ACK, len(data), data, seq=b["seq"],
                                 offset=b["offset"], burst_complete=int(last_of_chunk))
             self._send(b["link"], b["target"], out)
             b["seq"] = (b["seq"] + 1) & 0xFFFF

@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 
 from froshe_flight.mavlink.dialect import mavlink as M
+from froshe_flight.mavlink.link import UDP_TX_BUFFER_BYTES
 
 CHUNK = 90                      # LOG_DATA's payload
-BURST_BYTES = 15_000            # per send: PX4's free transmit buffer on a UDP link (1500 * 10)
 
 
 class LogTransfer:
@@ -116,7 +116,7 @@ class LogTransfer:
         if d is None:
             return
         sent = 0
-        while sent < BURST_BYTES:
+        while sent < UDP_TX_BUFFER_BYTES:
             if d["ofs"] >= d["end"] or d["ofs"] >= d["size"]:
                 self._close_data()
                 return

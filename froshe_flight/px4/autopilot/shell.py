@@ -13,7 +13,7 @@ console messages (its STATUSTEXTs) are copied into it, as PX4 copies its console
 from __future__ import annotations
 
 from froshe_flight.mavlink.dialect import mavlink as M
-from froshe_flight.px4.autopilot.shell_commands import run_line
+from froshe_flight.px4.autopilot.shell_commands import SEVERITY_LEVEL, log_line, run_line
 
 DEV_SHELL = M.SERIAL_CONTROL_DEV_SHELL
 CHUNK = 70                                   # SERIAL_CONTROL's data
@@ -53,9 +53,10 @@ class MavlinkShell:
         if self.open:
             self._out += text.encode("utf-8", "replace")
 
-    def console(self, level: str, module: str, text: str) -> None:
-        """A console line (`INFO  [commander] text`), shown while the shell is open."""
-        self.write(f"{level:<5} [{module}] {text}\n")
+    def console(self, severity: int, text: str, module: str = "commander") -> None:
+        """A console message (a STATUSTEXT's severity and text), shown while the shell is open."""
+        if self.open:
+            self.write(log_line(SEVERITY_LEVEL.get(severity, "INFO"), module, text))
 
     def close(self) -> None:
         self.open = False

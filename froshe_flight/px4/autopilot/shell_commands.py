@@ -15,11 +15,9 @@ from pathlib import Path
 
 from froshe_flight.mavlink.dialect import mavlink as M
 from froshe_flight.errors import ParamError
-from froshe_flight.px4.logger.logger import VERSION_RELEASE, software_version
+from froshe_flight.mavlink.streams import FLIGHT_SW_VERSION, software_version, vehicle_uid
 from froshe_flight.px4.logger.topics import TOPICS
 from froshe_flight.px4.modes import MODE_NAMES, Px4Mode
-
-FORCE_MAGIC = 21196
 
 
 def run_line(ap, line: str) -> str:
@@ -43,12 +41,17 @@ def run_line(ap, line: str) -> str:
     return text
 
 
+def log_line(level: str, module: str, text: str) -> str:
+    """PX4's console line (px4_log.cpp, no colours on a pipe): `INFO  [commander] text`."""
+    return f"{level:<5} [{module}] {text}\n"
+
+
 def _info(module: str, text: str) -> str:
-    return f"INFO  [{module}] {text}\n"
+    return log_line("INFO", module, text)
 
 
 def _error(module: str, text: str) -> str:
-    return f"ERROR [{module}] {text}\n"
+    return log_line("ERROR", module, text)
 
 
 # --- ver ---------------------------------------------------------------------------------
@@ -75,12 +78,12 @@ def ver(ap, args):
     lines = {
         "hw": "HW arch: PX4_SITL",
         "git": f"FW git-hash: froshe-flight {software_version()}",
-        "version": f"FW version: {_version_text(VERSION_RELEASE)}",
+        "version": f"FW version: {_version_text(FLIGHT_SW_VERSION)}",
         "os": f"OS: {platform.system()}\nOS version: {_os_version()}",
         "bdate": f"Build datetime: {_build_datetime()}",
         "uri": "Build uri: localhost",
         "toolchain": f"Toolchain: {platform.python_implementation()} {platform.python_version()}",
-        "uid": f"PX4GUID: {0x46524F5348450000 + ap.instance:016x}",
+        "uid": f"PX4GUID: {vehicle_uid(ap):016x}",
         "mcu": "UNKNOWN MCU",
     }
     if not args or args[0] not in (*lines, "all"):

@@ -13,10 +13,10 @@ import math
 import platform
 from collections import deque
 from datetime import datetime, timedelta, timezone
-from importlib import metadata
 from pathlib import Path
 
 from froshe_flight.mavlink.link import EPOCH_BASE_US
+from froshe_flight.mavlink.streams import FLIGHT_SW_VERSION, software_version
 from froshe_flight.px4.logger.topics import TOPICS
 from froshe_flight.px4.logger.ulog import ULogWriter, struct_for
 
@@ -25,7 +25,6 @@ STOP_AFTER_DISARM_S = 1.0            # PX4 writes its post-flight counters, then
 MESSAGE_QUEUE = 8                    # uORB queue length of PX4's mavlink_log topic
 PENDING_US = 1_000_000               # ... of which those of the last second open the file
 SYNC_PERIOD_US = 500_000             # PX4's sync marker period; the file is flushed with it
-VERSION_RELEASE = (1 << 24) | (15 << 16) | (0 << 8) | 255     # as AUTOPILOT_VERSION: v1.15.0
 
 
 class LoggerError(ValueError):
@@ -50,13 +49,6 @@ def read_topics(path: Path = TOPICS_FILE) -> list[tuple[str, int]]:
             raise LoggerError(f"{path}:{n}: interval {words[1]} ms must be >= 0")
         out.append((name, int(interval_ms * 1000)))
     return out
-
-
-def software_version() -> str:
-    try:
-        return metadata.version("froshe-flight")
-    except metadata.PackageNotFoundError:
-        return "unknown"
 
 
 class Logger:
@@ -167,7 +159,7 @@ class Logger:
         w.info("sys_name", "PX4")
         w.info("ver_hw", "FROSHE_SITL")
         w.info("ver_sw", f"froshe-flight {software_version()}")
-        w.info("ver_sw_release", VERSION_RELEASE)
+        w.info("ver_sw_release", FLIGHT_SW_VERSION)
         w.info("sys_os_name", platform.system())
         w.info("sys_toolchain", platform.python_implementation())
         w.info("sys_toolchain_ver", platform.python_version())
